@@ -1,0 +1,29 @@
+# The keqa extension for a system PostgreSQL (PGXS):
+#   make install PG_CONFIG=/usr/lib/postgresql/15/bin/pg_config
+#   make installcheck KEQA_REGRESS_DB=keqa_regress   (a database keqa has migrated and loaded:
+#                                                    KEQA_DATABASE_URL=... keqa db migrate && keqa kg import)
+# The current version's install script is built from ../../sql/ (one family of objects per file);
+# released versions keep their frozen script. To release a new version: freeze the built script as
+# keqa--OLD.sql, write keqa--OLD--NEW.sql (and its way back), bump default_version in keqa.control.
+
+EXTENSION = keqa
+EXTVERSION = $(shell sed -n "s/^default_version *= *'\(.*\)'/\1/p" keqa.control)
+SQL_SOURCES = $(sort $(wildcard ../../sql/*.sql))
+
+DATA_built = keqa--$(EXTVERSION).sql
+DATA = $(filter-out keqa--$(EXTVERSION).sql,$(wildcard keqa--*.sql))
+
+REGRESS_DIR = ../../tests/regress
+REGRESS = $(sort $(notdir $(basename $(wildcard $(REGRESS_DIR)/sql/*.sql))))
+KEQA_REGRESS_DB ?= keqa_regress
+REGRESS_OPTS = --inputdir=$(REGRESS_DIR) --outputdir=results --use-existing --dbname=$(KEQA_REGRESS_DB)
+EXTRA_CLEAN = results regression.diffs regression.out
+
+keqa--$(EXTVERSION).sql: $(SQL_SOURCES) keqa.control
+	{ echo "-- keqa extension $(EXTVERSION), built from sql/ (do not edit here)"; \
+	  echo '\echo Use "CREATE EXTENSION keqa" to load this file. \quit'; \
+	  for f in $(SQL_SOURCES); do printf '\n-- ---- %s ----\n' $$(basename $$f); cat $$f; done; } > $@
+
+PG_CONFIG ?= pg_config
+PGXS := $(shell $(PG_CONFIG) --pgxs)
+include $(PGXS)

@@ -1,0 +1,3 @@
+from keqa.cli import main
+
+main()

@@ -1,0 +1,77 @@
+"""``keqa demo``: the database, the knowledge graph, and real look-ups with the SQL that made them."""
+
+from __future__ import annotations
+
+from rich.console import Console
+from rich.syntax import Syntax
+from rich.table import Table
+
+from keqa.db import connect, connection, migrate
+from keqa.kg import age, importer
+
+console = Console()
+
+LOOKUPS = [
+    ("A phrase to its ConceptNet entity",
+     "SELECT keqa.word_to_knowledge_graph_entity('a game')"),
+    ("Plurals and articles are stripped by PostgreSQL's own text search",
+     "SELECT keqa.word_to_knowledge_graph_entity('the apples'), keqa.word_to_knowledge_graph_entity('knives')"),
+    ("A phrase to its AI2-THOR object category",
+     "SELECT p, keqa.word_to_scene_object_category(p)\n"
+     "  FROM unnest(ARRAY['pillows', 'a salt shaker', 'paper towel roll', 'tv']) AS p"),
+    ("Objects used to cut food",
+     "SELECT * FROM keqa.knowledge_paths('UsedFor', keqa.word_to_knowledge_graph_entity('cut food'))"),
+    ("A type of game equipment, through two IsA hops",
+     "SELECT * FROM keqa.knowledge_paths('IsA', keqa.word_to_knowledge_graph_entity('game equipment'), 2)"),
+    ("Objects one finds in a refrigerator",
+     "SELECT keqa.categories_with_knowledge('AtLocation', keqa.word_to_knowledge_graph_entity('refrigerator'))"),
+    ("Is a knife near a salt shaker? The spatial predicates over 3D boxes (cube)",
+     "SELECT keqa.box_near(cube(array[0, 0.9, 0], array[0.2, 0.95, 0.03]),\n"
+     "                     cube(array[0.3, 0.9, 0], array[0.35, 1.0, 0.05])) AS near"),
+]
+
+CYPHER = ("MATCH (c:Category)-[:DENOTES]->(:Entity)-[:IsA*1..2]->(:Entity {uri: '/c/en/game_equipment'}) "
+          "RETURN DISTINCT c.name")
+
+
+def _show(conn, title: str, query: str) -> None:
+    console.print(f"\n[bold]{title}[/bold]")
+    console.print(Syntax(query + ";", "sql", theme="ansi_dark", background_color="default", word_wrap=True))
+    cur = conn.execute(query)
+    rows = cur.fetchall()
+    table = Table(*[d.name for d in cur.description], box=None, padding=(0, 2))
+    for row in rows[:12]:
+        table.add_row(*("NULL" if v is None else str(v) for v in row))
+    console.print(table)
+    if len(rows) > 12:
+        console.print(f"  ... and {len(rows) - 12} more rows", style="dim")
+
+
+def demo() -> None:
+    """Start the database, load the knowledge graph if needed, and show real look-ups with their SQL."""
+    where = "the embedded PostgreSQL" if connection.using_embedded() else "KEQA_DATABASE_URL"
+    console.print(f"[bold]keqa[/bold]: using {where}")
+    applied = migrate.migrate()
+    if applied:
+        console.print(f"migrated the schema: {', '.join(applied)}")
+    with connect() as conn:
+        version = conn.execute("SHOW server_version").fetchone()[0]
+        ext = conn.execute("SELECT extversion FROM pg_extension WHERE extname = 'keqa'").fetchone()[0]
+        console.print(f"PostgreSQL {version}, keqa extension {ext}")
+        if conn.execute("SELECT count(*) FROM keqa.kg_edges").fetchone()[0] == 0:
+            console.print("loading the ConceptNet knowledge graph (once; about a minute) ...")
+            report = importer.import_graph(conn)
+            console.print(f"loaded {report.edges:,} edges, {report.restricted_edges:,} in the K-EQA graph")
+            if age.available(conn):
+                age.mirror(conn)
+        counts = conn.execute("SELECT count(*), count(*) FILTER (WHERE restricted) FROM keqa.kg_edges").fetchone()
+        console.print(f"knowledge graph: {counts[0]:,} edges, {counts[1]:,} in the K-EQA graph")
+        for title, query in LOOKUPS:
+            _show(conn, title, query)
+        if age.installed(conn):
+            console.print("\n[bold]The same graph in Cypher (Apache AGE)[/bold]")
+            console.print(Syntax(f"SELECT * FROM cypher('{age.GRAPH}', $$ {CYPHER} $$) AS (category agtype);",
+                                 "sql", theme="ansi_dark", background_color="default", word_wrap=True))
+            for (name,) in age.cypher(conn, CYPHER, ["category"]):
+                console.print(f"  {name}")
+    console.print("\nnext: `keqa db psql` to query it yourself; `keqa kg stats`; `keqa --help`")

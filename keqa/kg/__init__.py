@@ -1,0 +1,1 @@
+"""The ConceptNet knowledge graph: import, sense filtering, type linking, export."""

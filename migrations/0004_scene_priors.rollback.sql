@@ -1,0 +1,2 @@
+DROP VIEW keqa.scene_priori_relations_joint;
+DROP TABLE keqa.scene_priors;

@@ -1,0 +1,63 @@
+-- Knowledge look-ups over the K-EQA graph with the IsA closure: which object categories have a
+-- relation to an entity, themselves or through an entity up to 3 IsA hops above them.
+-- max_hops counts the edges of the whole chain: "knife UsedFor cut food" is one hop;
+-- "basketball IsA ball IsA game equipment" two. The default, 1, is the type's own knowledge:
+-- ConceptNet's general statements ("kitchen utensil UsedFor cut food") are true of some members
+-- of a class, not all, so inheriting them is a choice a program makes explicitly.
+
+-- '/r/UsedFor', 'UsedFor' or 'used for' -> '/r/UsedFor'.
+CREATE FUNCTION keqa.kg_relation(relation text) RETURNS text
+LANGUAGE sql STABLE STRICT PARALLEL SAFE AS $$
+    SELECT r.relation
+      FROM keqa.kg_relations r
+     WHERE r.relation = $1
+        OR lower(r.name) = lower(replace(replace($1, ' ', ''), '_', ''))
+     ORDER BY (r.relation = $1) DESC
+     LIMIT 1
+$$;
+
+CREATE FUNCTION keqa.categories_with_knowledge(relation text, entity text, max_hops integer DEFAULT 1)
+RETURNS SETOF text
+LANGUAGE sql STABLE PARALLEL SAFE AS $$
+    SELECT DISTINCT c.category
+      FROM keqa.knowledge_graph_relations k
+      JOIN keqa.category_isa_closure c ON c.ancestor = k.entity1
+     WHERE k.relation = keqa.kg_relation($1)
+       AND k.entity2 = $2
+       AND c.hops <= least($3, 4) - 1
+     ORDER BY 1
+$$;
+
+CREATE FUNCTION keqa.category_has_knowledge(category text, relation text, entity text, max_hops integer DEFAULT 1)
+RETURNS boolean
+LANGUAGE sql STABLE STRICT PARALLEL SAFE AS $$
+    SELECT EXISTS (
+        SELECT 1
+          FROM keqa.category_isa_closure c
+          JOIN keqa.knowledge_graph_relations k ON k.entity1 = c.ancestor
+         WHERE c.category = $1
+           AND k.relation = keqa.kg_relation($2)
+           AND k.entity2 = $3
+           AND c.hops <= least($4, 4) - 1)
+$$;
+
+-- Why a category has the knowledge: the shortest chain for each category, as text.
+CREATE FUNCTION keqa.knowledge_paths(relation text, entity text, max_hops integer DEFAULT 1)
+RETURNS TABLE (category text, hops integer, path text)
+LANGUAGE sql STABLE PARALLEL SAFE AS $$
+    SELECT DISTINCT ON (c.category)
+           c.category, c.hops + 1,
+           c.category || ': ' || array_to_string(
+               array(SELECT e.label FROM unnest(c.path) WITH ORDINALITY AS p(entity, n)
+                       JOIN keqa.kg_entities e ON e.entity = p.entity ORDER BY p.n),
+               ' -IsA-> ')
+           || ' -' || r.name || '-> ' || t.label
+      FROM keqa.knowledge_graph_relations k
+      JOIN keqa.category_isa_closure c ON c.ancestor = k.entity1
+      JOIN keqa.kg_relations r ON r.relation = k.relation
+      JOIN keqa.kg_entities t ON t.entity = k.entity2
+     WHERE k.relation = keqa.kg_relation($1)
+       AND k.entity2 = $2
+       AND c.hops <= least($3, 4) - 1
+     ORDER BY c.category, c.hops, c.path
+$$;

@@ -1,0 +1,40 @@
+-- Words to graph entities and object categories: real look-ups on the imported ConceptNet
+-- graph, then NULL and garbage, which give NULL (or PostgreSQL's own error), never a crash.
+
+SELECT p, keqa.normalize_phrase(p)
+  FROM unnest(ARRAY['A Game', '  the   Apples ', 'paper_towel-roll', 'baker''s dozen', 'Some of THE pens!',
+                    'the', '***', '']) AS p;
+
+SELECT keqa.phrase_variants('the knives');
+SELECT keqa.phrase_variants('cookies');
+SELECT keqa.phrase_variants('boxes');
+SELECT keqa.phrase_variants('glass');
+SELECT keqa.phrase_key('cutting foods'), keqa.phrase_key('store binary information');
+
+-- The issue's examples.
+SELECT keqa.word_to_knowledge_graph_entity('a game');
+SELECT p, keqa.word_to_knowledge_graph_entity(p)
+  FROM unnest(ARRAY['cut food', 'sports equipment', 'the apples', 'knives', 'geese', 'cookies',
+                    'store binary information', 'listen to music', 'an herb', 'the TV',
+                    'dry the body', 'sprots equipment']) AS p
+ ORDER BY p;
+
+SELECT p, keqa.word_to_scene_object_category(p)
+  FROM unnest(ARRAY['pillows', 'a salt shaker', 'paper towel roll', 'tv', 'the fridge', 'a refrigerator',
+                    'couches', 'alarm clocks', 'SaltShaker', 'house plants', 'knives', 'a remote',
+                    'pilow', 'tissue box', 'tennis racquet', 'clock', 'lamp', 'table', 'salt']) AS p
+ ORDER BY p;
+
+-- NULL, empty, garbage, quotes, backslashes, SQL text, very long input.
+SELECT keqa.word_to_knowledge_graph_entity(NULL) AS null_in, keqa.word_to_knowledge_graph_entity('') AS empty,
+       keqa.word_to_knowledge_graph_entity('   ') AS blank, keqa.word_to_knowledge_graph_entity('xqzvjk') AS garbage;
+SELECT keqa.word_to_knowledge_graph_entity('a knife''); DROP TABLE keqa.kg_edges; --') AS injection,
+       keqa.word_to_knowledge_graph_entity(E'back\\slash\\') AS backslashes,
+       keqa.word_to_knowledge_graph_entity('"quoted" ''words''') AS quotes;
+SELECT keqa.word_to_knowledge_graph_entity(repeat('knife ', 2000)) AS ten_kb,
+       keqa.word_to_scene_object_category(repeat('x', 10000)) AS ten_kb_category;
+SELECT keqa.word_to_scene_object_category(NULL) AS null_in, keqa.word_to_scene_object_category('') AS empty,
+       keqa.word_to_scene_object_category('!!!') AS punctuation;
+SELECT count(*) AS edges_still_there FROM keqa.kg_edges;
+-- A NUL byte cannot reach the functions: PostgreSQL refuses it in text.
+SELECT keqa.word_to_knowledge_graph_entity('a' || chr(0));
