@@ -1,9 +1,11 @@
 DO $$
 BEGIN
-    -- The Cypher mirror of the graph (kg import makes it where Apache AGE is installed).
-    IF EXISTS (SELECT 1 FROM pg_extension WHERE extname = 'age')
-       AND EXISTS (SELECT 1 FROM ag_catalog.ag_graph WHERE name = 'keqa_kg') THEN
-        PERFORM ag_catalog.drop_graph('keqa_kg', true);
+    -- The Cypher mirror of the graph (kg import makes it where Apache AGE is installed);
+    -- dynamic SQL, since ag_catalog exists only with AGE.
+    IF EXISTS (SELECT 1 FROM pg_extension WHERE extname = 'age') THEN
+        IF EXISTS (SELECT 1 FROM pg_namespace WHERE nspname = 'keqa_kg') THEN
+            EXECUTE $q$SELECT ag_catalog.drop_graph('keqa_kg', true)$q$;
+        END IF;
     END IF;
 END $$;
 DROP EXTENSION IF EXISTS keqa;

@@ -16,7 +16,8 @@ DATA = $(filter-out keqa--$(EXTVERSION).sql,$(wildcard keqa--*.sql))
 REGRESS_DIR = ../../tests/regress
 REGRESS = $(sort $(notdir $(basename $(wildcard $(REGRESS_DIR)/sql/*.sql))))
 KEQA_REGRESS_DB ?= keqa_regress
-REGRESS_OPTS = --inputdir=$(REGRESS_DIR) --outputdir=results --use-existing --dbname=$(KEQA_REGRESS_DB)
+KEQA_REGRESS_OUT ?= results
+REGRESS_OPTS = --inputdir=$(REGRESS_DIR) --outputdir=$(KEQA_REGRESS_OUT) --use-existing
 EXTRA_CLEAN = results regression.diffs regression.out
 
 keqa--$(EXTVERSION).sql: $(SQL_SOURCES) keqa.control
@@ -27,3 +28,7 @@ keqa--$(EXTVERSION).sql: $(SQL_SOURCES) keqa.control
 PG_CONFIG ?= pg_config
 PGXS := $(shell $(PG_CONFIG) --pgxs)
 include $(PGXS)
+
+# PGXS adds --dbname=$(CONTRIB_TESTDB) (set by its Makefile.global): the tests read a database
+# keqa has migrated and loaded, not a fresh contrib_regression.
+CONTRIB_TESTDB = $(KEQA_REGRESS_DB)

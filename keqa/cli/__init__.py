@@ -6,6 +6,7 @@ KeqaError: printed as one clear line with a hint, and a non-zero exit, never a t
 
 from __future__ import annotations
 
+import signal
 import sys
 
 import psycopg
@@ -40,7 +41,15 @@ def fail(message: str, code: int = 1) -> None:
     raise SystemExit(code)
 
 
+def _interrupted(signum, frame):
+    # Said before the KeyboardInterrupt unwinds: open transactions roll back, typer exits 130.
+    typer.secho("interrupted: what was being written is rolled back", err=True)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    raise KeyboardInterrupt
+
+
 def main() -> None:
+    signal.signal(signal.SIGINT, _interrupted)
     try:
         app()
     except KeqaError as err:
@@ -49,7 +58,6 @@ def main() -> None:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         fail(f"database error: {first}")
     except KeyboardInterrupt:
-        typer.secho("interrupted; nothing half-written was kept", err=True)
         raise SystemExit(130)
     except BrokenPipeError:
         sys.stderr.close()
