@@ -55,7 +55,9 @@ $$;
 
 -- "a game" -> '/c/en/game'. Among entities that match equally, the best connected wins.
 CREATE FUNCTION keqa.word_to_knowledge_graph_entity(phrase text) RETURNS text
-LANGUAGE plpgsql STABLE PARALLEL SAFE AS $$
+LANGUAGE plpgsql STABLE PARALLEL SAFE
+-- the trigram index then skips what could never pass the 0.6 test below
+SET pg_trgm.similarity_threshold = 0.6 AS $$
 DECLARE
     norm  text := keqa.normalize_phrase(phrase);
     found text;
@@ -89,7 +91,9 @@ $$;
 -- "pillows" -> 'Pillow', "tv" -> 'Television'. A head-noun fallback ("lamp") counts only when
 -- one category alone claims it.
 CREATE FUNCTION keqa.word_to_scene_object_category(phrase text) RETURNS text
-LANGUAGE plpgsql STABLE PARALLEL SAFE AS $$
+LANGUAGE plpgsql STABLE PARALLEL SAFE
+-- the trigram index then skips what could never pass the 0.6 test below
+SET pg_trgm.similarity_threshold = 0.6 AS $$
 DECLARE
     norm    text := keqa.normalize_phrase(phrase);
     found   text;

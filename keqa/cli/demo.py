@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from rich.console import Console
 from rich.syntax import Syntax
-from rich.table import Table
 
 from keqa.db import connect, connection, migrate
 from keqa.kg import age, importer
@@ -38,11 +37,12 @@ def _show(conn, title: str, query: str) -> None:
     console.print(f"\n[bold]{title}[/bold]")
     console.print(Syntax(query + ";", "sql", theme="ansi_dark", background_color="default", word_wrap=True))
     cur = conn.execute(query)
-    rows = cur.fetchall()
-    table = Table(*[d.name for d in cur.description], box=None, padding=(0, 2))
-    for row in rows[:12]:
-        table.add_row(*("NULL" if v is None else str(v) for v in row))
-    console.print(table)
+    names = [d.name for d in cur.description]
+    rows = [["NULL" if v is None else str(v) for v in row] for row in cur.fetchall()]
+    widths = [max(len(x) for x in column) for column in zip(names, *rows[:12])]
+    for i, line in enumerate([names, *rows[:12]]):
+        text = "  " + "  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip()
+        console.print(text, style="dim" if i == 0 else None, soft_wrap=True, highlight=False, markup=False)
     if len(rows) > 12:
         console.print(f"  ... and {len(rows) - 12} more rows", style="dim")
 

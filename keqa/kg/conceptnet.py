@@ -62,14 +62,17 @@ def relation_name(uri: str) -> str:
 
 
 _ARTICLE = re.compile(r"^(a|an|the)\s+")
+_NOT_IN_AN_IRI = re.compile(r'[<>"{}|\\^`]')  # crowd-sourced terms carry stray ones ("be_cooked\\")
+
+
+def _clean_term(text: str) -> str:
+    text = _NOT_IN_AN_IRI.sub("", text.strip().lower().replace("_", " "))
+    return re.sub(r"[\s/]+", "_", text.strip(" .")).strip("_")
 
 
 def term_uri(term: str) -> str | None:
     """A term as a file spells it ("a drawer", "cheese_crisp") -> '/c/en/drawer'."""
-    text = term.strip().lower().replace("_", " ")
-    text = _ARTICLE.sub("", text)
-    text = re.sub(r"[\s/]+", "_", text.strip())
-    text = text.strip("_")
+    text = _clean_term(_ARTICLE.sub("", term.strip().lower()))
     return f"/c/en/{text}" if text else None
 
 
@@ -79,31 +82,33 @@ def split_concept(uri: str) -> tuple[str, str | None] | None:
     if len(parts) < 4 or parts[1] != "c" or parts[2] != "en" or not parts[3]:
         return None
     sense = parts[4] if len(parts) > 4 and parts[4] else None
-    return f"/c/en/{parts[3].lower()}", sense
+    term = _clean_term(parts[3])
+    return (f"/c/en/{term}", sense) if term else None
+
+
+def _read_triples(files: list[str], columns: tuple[str, str, str], source: str,
+                  dataset: str | None = None) -> Iterator[RawEdge]:
+    """Three-column TSV files; ``columns`` names them ('relation', 'head', 'tail' in file order)."""
+    for relative in files:
+        with open(data_file(relative), encoding="utf-8") as f:
+            for line in f:
+                parts = line.rstrip("\n").split("\t")
+                if len(parts) != 3:
+                    continue
+                row = dict(zip(columns, parts))
+                rel, head, tail = relation_uri(row["relation"]), term_uri(row["head"]), term_uri(row["tail"])
+                if rel and head and tail:
+                    yield RawEdge(head, rel, tail, source, dataset=dataset)
 
 
 def read_cn100k() -> Iterator[RawEdge]:
-    for split in ("train", "valid", "test"):
-        with open(data_file(f"conceptnet/cn100k/{split}.txt"), encoding="utf-8") as f:
-            for line in f:
-                parts = line.rstrip("\n").split("\t")
-                if len(parts) != 3:
-                    continue
-                rel, head, tail = relation_uri(parts[0]), term_uri(parts[1]), term_uri(parts[2])
-                if rel and head and tail:
-                    yield RawEdge(head, rel, tail, "cn100k", dataset="/d/conceptnet/4/en")
+    files = [f"conceptnet/cn100k/{split}.txt" for split in ("train", "valid", "test")]
+    return _read_triples(files, ("relation", "head", "tail"), "cn100k", dataset="/d/conceptnet/4/en")
 
 
 def read_twc() -> Iterator[RawEdge]:
-    for split in ("train", "valid"):
-        with open(data_file(f"conceptnet/twc/{split}/conceptnet_subgraph.txt"), encoding="utf-8") as f:
-            for line in f:
-                parts = line.rstrip("\n").split("\t")
-                if len(parts) != 3:
-                    continue
-                head, rel, tail = term_uri(parts[0]), relation_uri(parts[1]), term_uri(parts[2])
-                if rel and head and tail:
-                    yield RawEdge(head, rel, tail, "twc")
+    files = [f"conceptnet/twc/{split}/conceptnet_subgraph.txt" for split in ("train", "valid")]
+    return _read_triples(files, ("head", "relation", "tail"), "twc")
 
 
 def read_aloof() -> Iterator[RawEdge]:

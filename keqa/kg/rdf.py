@@ -54,7 +54,7 @@ def build_graph(conn, graph: str = "restricted"):
         node = keqa[f"category/{category}"]
         g.add((node, RDF.type, keqa.ObjectCategory))
         g.add((node, RDFS.label, rdflib.Literal(label, lang="en")))
-        if entity:
+        if entity in entities:  # a type whose entity has no edge in this graph denotes nothing in it
             g.add((node, keqa.denotes, rdflib.URIRef(CONCEPTNET + entity)))
     return g
 
@@ -62,7 +62,7 @@ def build_graph(conn, graph: str = "restricted"):
 def export(conn, path: Path, fmt: str | None = None, graph: str = "restricted") -> int:
     """Write the graph to ``path``; returns the number of triples."""
     g = build_graph(conn, graph)
-    g.serialize(destination=str(path), format=rdf_format(path, fmt))
+    g.serialize(destination=str(path), format=rdf_format(path, fmt), encoding="utf-8")
     return len(g)
 
 
