@@ -37,7 +37,8 @@ import pytest
 from keqa.data import fetch, sources
 from keqa.errors import KeqaError
 
-SHARED = sources.checkout_data_dir()
+# The real data, wherever keqa finds it (../shared/data, or KEQA_DATA_DIR in CI).
+SHARED = sources.data_file("conceptnet/thor_type_aliases.tsv").parents[1]
 HAND_MADE = {"conceptnet/thor_type_aliases.tsv", "conceptnet/coverage_by_type.tsv",
              "ai2thor/ai2thor_receptacle_restrictions.json", "ai2thor/ithor_object_types_summary.json"}
 # The upstream constants that are sets (or dicts of sets) in the real Python sources.
