@@ -1,7 +1,7 @@
 """Schema migrations and extension upgrades keep every row.
 
 A database at migration step 1 (extension 1.0) holding the real knowledge graph is migrated to the
-latest step (extension 1.1), given scene rows, rolled back to step 1 and migrated again; the
+latest step (the extension's current version), given scene rows, rolled back to step 1 and migrated again; the
 knowledge-graph tables are identical, row for row, at every stage.
 """
 
@@ -11,7 +11,7 @@ import psycopg
 import pytest
 
 from conftest import fresh_database
-from keqa.db import migrate
+from keqa.db import extension, migrate
 from keqa.kg import importer
 
 FIRST = "0001_knowledge_graph"
@@ -61,12 +61,12 @@ def test_upgrade_from_step_1_keeps_every_row_and_rolls_back(upgrade_url):
     applied = migrate.migrate(upgrade_url)
     assert applied == migrate.steps()[1:]
     with psycopg.connect(upgrade_url) as conn:
-        assert extension_version(conn) == "1.1"
+        assert extension_version(conn) == extension.default_version()
         assert has_function(conn, "keqa.box_near(cube, cube, double precision)")
         assert fingerprint(conn) == before
         assert conn.execute("SELECT keqa.categories_with_knowledge('UsedFor', '/c/en/cut_food')").fetchall() \
             == [("Knife",)]
-        # Scene data in the new tables, with a ground-truth relation computed by the 1.1 predicates.
+        # Scene data in the new tables, with a ground-truth relation computed by the extension's predicates.
         conn.execute("INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train')")
         conn.execute("INSERT INTO keqa.scene_rooms (room_id, layout_id, variant) VALUES ('FloorPlan1_v0', 'FloorPlan1', 0)")
         conn.execute("""
@@ -98,22 +98,32 @@ def test_upgrade_from_step_1_keeps_every_row_and_rolls_back(upgrade_url):
 
 
 def test_fresh_install_equals_upgrade_path(upgrade_url):
-    """CREATE EXTENSION keqa (1.1 from sql/) gives the same functions as 1.0 + the upgrade script."""
+    """Every version installed fresh has the same functions as the oldest one upgraded to it, and
+    each upgrade's way back removes what it added."""
     migrate.migrate(upgrade_url)
     query = """
         SELECT p.proname, pg_get_function_identity_arguments(p.oid), pg_get_functiondef(p.oid)
           FROM pg_proc p JOIN pg_depend d ON d.classid = 'pg_proc'::regclass AND d.objid = p.oid AND d.deptype = 'e'
           JOIN pg_extension e ON e.oid = d.refobjid WHERE e.extname = 'keqa' ORDER BY 1, 2"""
+    versions = extension.versions()
+    assert versions[0] == "1.0" and versions[-1] == extension.default_version()
     with psycopg.connect(upgrade_url, autocommit=True) as conn:
-        upgraded = conn.execute(query).fetchall()
+        upgraded = {}
         conn.execute("DROP EXTENSION keqa")
-        conn.execute("CREATE EXTENSION keqa")
-        assert extension_version(conn) == "1.1"
-        assert conn.execute(query).fetchall() == upgraded
-        conn.execute("ALTER EXTENSION keqa UPDATE TO '1.0'")
+        conn.execute("CREATE EXTENSION keqa VERSION '1.0'")
+        for version in versions:
+            conn.execute(f"ALTER EXTENSION keqa UPDATE TO '{version}'")
+            upgraded[version] = conn.execute(query).fetchall()
+        for version in versions:
+            conn.execute("DROP EXTENSION keqa")
+            conn.execute(f"CREATE EXTENSION keqa VERSION '{version}'")
+            assert conn.execute(query).fetchall() == upgraded[version], version
+        for older in reversed(versions[:-1]):
+            conn.execute(f"ALTER EXTENSION keqa UPDATE TO '{older}'")
+            assert conn.execute(query).fetchall() == upgraded[older], older
         assert not has_function(conn, "keqa.point_in(cube, cube)")
-        conn.execute("ALTER EXTENSION keqa UPDATE TO '1.1'")
-        assert conn.execute(query).fetchall() == upgraded
+        conn.execute("ALTER EXTENSION keqa UPDATE")
+        assert extension_version(conn) == extension.default_version()
 
 
 def test_rollback_everything_then_nothing_left(upgrade_url):

@@ -13,6 +13,8 @@ from pathlib import Path
 import psycopg
 import pytest
 
+from keqa.db import extension
+
 from conftest import KEQA, PG15_BIN, REPO
 
 REGRESS = REPO / "tests" / "regress"
@@ -58,7 +60,8 @@ def test_make_installcheck_on_postgresql_15(pg15, tmp_path):
 
     with psycopg.connect(pg15) as conn:
         assert conn.info.server_version // 10000 == 15
-        assert conn.execute("SELECT extversion FROM pg_extension WHERE extname = 'keqa'").fetchone()[0] == "1.1"
+        assert conn.execute("SELECT extversion FROM pg_extension WHERE extname = 'keqa'").fetchone()[0] \
+            == extension.default_version()
         assert conn.execute("SELECT keqa.word_to_knowledge_graph_entity('a game')").fetchone()[0] == "/c/en/game"
 
     info = psycopg.conninfo.conninfo_to_dict(pg15)
