@@ -17,6 +17,12 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
      WHERE o.category = keqa.word_to_scene_object_category($1)
 $$;
 
+-- Every object of the room ("objects near a sink" starts from all of them).
+CREATE FUNCTION keqa.objects_all() RETURNS text[]
+LANGUAGE sql STABLE PARALLEL SAFE AS $$
+    SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}') FROM keqa.scene_graph_objects o
+$$;
+
 -- The objects whose category has knowledge: ('UsedFor', 'cut food') -> the room's knives.
 CREATE FUNCTION keqa.objects_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
@@ -44,10 +50,11 @@ LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
     SELECT coalesce(array_agg(x ORDER BY x), '{}') FROM (SELECT unnest($1) UNION SELECT unnest($2)) s(x)
 $$;
 
--- An Enumerating answer: the categories of a set with their counts, by category name.
+-- An Enumerating answer: the categories of a set with their counts, by category name (bytewise,
+-- the same on every server).
 CREATE FUNCTION keqa.enumerate_objects(ids text[]) RETURNS jsonb
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
-    SELECT coalesce(jsonb_agg(jsonb_build_object('category', category, 'count', n) ORDER BY category), '[]')
+    SELECT coalesce(jsonb_agg(jsonb_build_object('category', category, 'count', n) ORDER BY category COLLATE "C"), '[]')
       FROM (SELECT o.category, count(*)::integer AS n FROM keqa.scene_graph_objects o
              WHERE o.object_id = ANY($1) GROUP BY o.category) c
 $$;

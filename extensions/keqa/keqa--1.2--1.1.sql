@@ -8,4 +8,5 @@ DROP FUNCTION keqa.objects_or(a text[], b text[]);
 DROP FUNCTION keqa.objects_and(a text[], b text[]);
 DROP FUNCTION keqa.objects_related(subjects text[], relation text, targets text[]);
 DROP FUNCTION keqa.objects_with(relation text, phrase text, max_hops integer);
+DROP FUNCTION keqa.objects_all();
 DROP FUNCTION keqa.objects_named(phrase text);

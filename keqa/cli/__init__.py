@@ -25,11 +25,12 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    from keqa.cli import data, db, demo, kg
+    from keqa.cli import data, dataset, db, demo, kg
 
     app.add_typer(db.app, name="db")
     app.add_typer(kg.app, name="kg")
     app.add_typer(data.app, name="data")
+    app.add_typer(dataset.app, name="dataset")
     app.command("demo")(demo.demo)
 
 

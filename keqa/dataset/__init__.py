@@ -1,0 +1,1 @@
+"""The K-EQA dataset: question grammar, generator, balancing, splits."""

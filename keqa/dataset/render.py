@@ -1,0 +1,151 @@
+"""Turning syntax trees into English, with the surface forms of grammar.toml.
+
+Rendering also returns the words it used for each filter (``Words``): the programs quote exactly
+these, so every phrase a program passes to the database is a substring of the question.
+"""
+
+from __future__ import annotations
+
+import random
+import re
+from dataclasses import dataclass
+
+import inflect
+
+from keqa.dataset.grammar import Grammar
+from keqa.dataset.trees import Filter, Group, Knowledge, Question
+
+
+_PLACEHOLDER = re.compile(r"\{([a-z0-9]+(?::[a-z]+)?)\}")
+
+
+def fill(template: str, values: dict[str, str]) -> str:
+    """Replace {name} and {name:form} placeholders (str.format would read ':form' as a format spec)."""
+    return _PLACEHOLDER.sub(lambda m: values[m.group(1)], template)
+
+
+@dataclass(frozen=True)
+class Words:
+    """Per filter, in tree order: the head's words (None for 'any object') and the target's."""
+
+    heads: tuple[str | None, ...]
+    targets: tuple[str | None, ...]
+
+
+class Renderer:
+    def __init__(self, grammar: Grammar, labels: dict[str, str]):
+        self.grammar = grammar
+        self.labels = labels
+        self.inflect = inflect.engine()
+
+    # -- words ---------------------------------------------------------------------------------
+
+    def noun(self, category: str, plural: bool) -> tuple[str, str]:
+        """(what the question says, what the program quotes) for a category: ('knives', 'knives'),
+        or for a mass noun ('loaves of bread', 'bread')."""
+        label = self.labels[category]
+        display = self.grammar.display.get(label, label)
+        unit = self.grammar.units.get(label)
+        if unit:
+            return f"{self.inflect.plural_noun(unit) if plural else unit} of {display}", display
+        word = self.plural(display) if plural else display
+        return word, word
+
+    def plural(self, noun_phrase: str) -> str:
+        words = noun_phrase.split(" ")
+        return " ".join(words[:-1] + [self.inflect.plural_noun(words[-1]) or words[-1]])
+
+    def a(self, phrase: str) -> str:
+        return self.inflect.a(phrase)
+
+    def _noun_or_plural(self, x: str) -> str:
+        """{x:a}: an article before a singular noun ("a refrigerator"), none before a plural."""
+        last = x.split(" ")[-1]
+        return x if self.inflect.singular_noun(last) else self.a(x)
+
+    def _fill(self, form: str, plural: bool, x: str = "", noun: str = "") -> str:
+        return fill(form, {
+            "noun": noun, "x": x, "x:a": self._noun_or_plural(x) if x else "",
+            "be": "are" if plural else "is", "have": "have" if plural else "has", "can": "can",
+            "to": "for" if x.split(" ")[0].endswith("ing") else "to"})
+
+    def generic(self, rng: random.Random, plural: bool) -> str:
+        noun = rng.choice(self.grammar.generic_nouns)
+        return self.inflect.plural_noun(noun) if plural else noun
+
+    def relation(self, f: Filter, rng: random.Random) -> tuple[str, str]:
+        """("near a sink", "sink")."""
+        target, quoted = self.noun(f.target, plural=False)
+        article = rng.choice(self.grammar.target_articles)
+        said = self.a(target) if article == "a" else f"the {target}"
+        return fill(rng.choice(self.grammar.relations[f.relation]), {"t": said}), quoted
+
+    # -- noun phrases ----------------------------------------------------------------------------
+
+    def filter_np(self, f: Filter, rng: random.Random, plural: bool) -> tuple[str, str | None, str | None]:
+        """A filter as a noun phrase: (text, head words, target words)."""
+        if f.head is None:
+            text, head = self.generic(rng, plural), None
+        elif isinstance(f.head, str):
+            text, head = self.noun(f.head, plural)
+        else:
+            form = rng.choice(self.grammar.knowledge[f.head.relation]["np"])
+            text = self._fill(form, plural, x=f.head.phrase, noun=self.generic(rng, plural))
+            head = f.head.phrase
+        target = None
+        if f.relation:
+            said, target = self.relation(f, rng)
+            text = f"{text} {said}"
+        return text, head, target
+
+    def group_np(self, g: Group, rng: random.Random, plural: bool) -> tuple[str, list, list]:
+        if g.connector != "and":
+            parts = [self.filter_np(f, rng, plural) for f in g.filters]
+            texts = [p[0] for p in parts]
+            text = texts[0] if len(texts) == 1 else ", ".join(texts[:-1]) + " or " + texts[-1]
+            return text, [p[1] for p in parts], [p[2] for p in parts]
+        # The intersection: one head, then every filter's clause ("objects that are used to cut
+        # food and are near a sink").
+        first = g.filters[0]
+        if isinstance(first.head, str):
+            noun, _ = self.noun(first.head, plural)
+        else:
+            noun = self.generic(rng, plural)
+        clauses, heads, targets = [], [], []
+        for f in g.filters:
+            head = target = None
+            if isinstance(f.head, str):
+                head = self.noun(f.head, plural)[1]
+            elif isinstance(f.head, Knowledge):
+                form = rng.choice(self.grammar.knowledge[f.head.relation]["vp"])
+                clauses.append(self._fill(form, plural, x=f.head.phrase))
+                head = f.head.phrase
+            if f.relation:
+                said, target = self.relation(f, rng)
+                clauses.append(f"{'are' if plural else 'is'} {said}")
+            heads.append(head)
+            targets.append(target)
+        return f"{noun} that {' and '.join(clauses)}", heads, targets
+
+    # -- questions -------------------------------------------------------------------------------
+
+    def question(self, q: Question, rng: random.Random) -> tuple[str, Words]:
+        key = f"comparing_{q.comparator}" if q.qtype == "comparing" else q.qtype
+        template = rng.choice(self.grammar.questions[key])
+        heads, targets, slots = [], [], {}
+        for i, g in enumerate(q.groups, start=1):
+            name = "np" if len(q.groups) == 1 else f"np{i}"
+            plural = f"{{{name}:pl}}" in template
+            text, h, t = self.group_np(g, rng, plural)
+            slots[f"{name}:pl" if plural else f"{name}:a"] = text if plural else self.a(text)
+            heads += h
+            targets += t
+        return fill(template, slots), Words(tuple(heads), tuple(targets))
+
+    def answer_text(self, q: Question, answer) -> str:
+        if q.qtype in ("existence", "comparing"):
+            return "yes" if answer else "no"
+        if q.qtype == "counting":
+            return str(answer)
+        parts = [self.a(self.noun(c, False)[0]) if n == 1 else f"{n} {self.noun(c, True)[0]}" for c, n in answer]
+        return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
