@@ -19,12 +19,21 @@ KG_TABLES = ["kg_relations", "kg_entities", "kg_edges", "kg_edge_sources", "kg_r
              "object_categories", "category_forms", "category_entities", "category_isa_closure"]
 
 
+STEP_1_COLUMNS: dict[str, list[str]] = {}
+
+
 def fingerprint(conn) -> dict[str, tuple[int, str]]:
-    """Row count and a digest of every row, per knowledge-graph table."""
+    """Row count and a digest of every row, per knowledge-graph table, over the columns the table had
+    at step 1 (later steps may add columns; they must not change or lose a value)."""
     out = {}
     for table in KG_TABLES:
+        if table not in STEP_1_COLUMNS:
+            STEP_1_COLUMNS[table] = [c for (c,) in conn.execute(
+                "SELECT column_name FROM information_schema.columns WHERE table_schema = 'keqa' "
+                "AND table_name = %s ORDER BY ordinal_position", (table,))]
+        row = "ROW(" + ", ".join(f"t.{c}" for c in STEP_1_COLUMNS[table]) + ")::text"
         out[table] = conn.execute(
-            f"SELECT count(*), md5(coalesce(string_agg(t::text, '|' ORDER BY t::text), '')) FROM keqa.{table} t"
+            f"SELECT count(*), md5(coalesce(string_agg({row}, '|' ORDER BY {row}), '')) FROM keqa.{table} t"
         ).fetchone()
     return out
 

@@ -25,10 +25,11 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    from keqa.cli import data, dataset, db, demo, kg
+    from keqa.cli import data, dataset, db, demo, kg, scenes
 
     app.add_typer(db.app, name="db")
     app.add_typer(kg.app, name="kg")
+    app.add_typer(scenes.app, name="scenes")
     app.add_typer(data.app, name="data")
     app.add_typer(dataset.app, name="dataset")
     app.command("demo")(demo.demo)

@@ -29,7 +29,7 @@ def ensure_schema() -> None:
     migrate.migrate()
 
 
-def print_report(report: importer.ImportReport, mirror: age.MirrorReport | None, had_age: bool) -> None:
+def print_report(report: importer.ImportReport, mirror: age.MirrorReport | None, age_missing: bool) -> None:
     read = ", ".join(f"{s} {n:,}" for s, n in report.read.items())
     console.print(f"read {sum(report.read.values()):,} edges ({read})")
     console.print(f"left out {sum(report.rejected.values()):,} edges that use an object word in another sense, "
@@ -41,7 +41,7 @@ def print_report(report: importer.ImportReport, mirror: age.MirrorReport | None,
                   f"IsA closure: {report.closure_rows:,} (category, ancestor) pairs")
     if mirror:
         console.print(f"Apache AGE graph '{age.GRAPH}': {mirror.vertices:,} vertices, {mirror.edges:,} edges")
-    elif not had_age:
+    elif age_missing:
         console.print(f"[yellow]Apache AGE is not available on this server: no Cypher graph "
                       f"(everything else works).[/yellow]")
     console.print(f"took {report.seconds:.1f} s")
@@ -67,7 +67,7 @@ def import_(
         report = importer.import_graph(conn, edges, sources=tuple(source), progress=not quiet)
         has_age = age.available(conn)
         mirror = None if no_age or not has_age else age.mirror(conn)
-    print_report(report, mirror, has_age or no_age)
+    print_report(report, mirror, age_missing=not has_age)
 
 
 @app.command()

@@ -10,7 +10,9 @@ answer. The rooms are then filled exactly (10 questions each) by a maximum flow:
 
     source --10--> room --4--> (room, type) --1--> (tree, answer) --copies--> sink
 
-where a room links to (tree, answer) if that tree has that answer in that room.
+where a room links to (tree, answer) if that tree has that answer in that room. Where too few
+rooms ask each tree (a handful of rooms, not the full 6,000), the unit of balancing falls back to
+the paper's: the sub-tag's language features.
 """
 
 from __future__ import annotations
@@ -37,53 +39,57 @@ def targets(rooms: int, per_room: int) -> dict[str, int]:
     return {t: per_type[t] // len(ANSWER_CLASSES[t]) for t in QUESTION_TYPES}
 
 
-def select(candidates: list[dict[int, str]], tree_types: list[str], per_room: int, seed: str) -> list[list[int]]:
-    """Choose the trees of every room: ``candidates[r]`` maps tree id -> answer class in room r.
+def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, str], per_room: int,
+           seed: str) -> list[list[int]]:
+    """Choose the questions of every room.
 
-    Returns, per room, the chosen tree ids. Every chosen tree has each answer of its type equally
-    often; each type has exactly ``targets()`` questions per answer.
+    ``candidates[r]`` lists room r's (unit, answer class, tree): the unit is what balancing makes
+    uniform, a tree itself, or a sub-tag's language signature when too few rooms ask each tree.
+    Returns, per room, the chosen tree ids. Every chosen unit has each answer of its type equally
+    often, and each type has exactly ``targets()`` questions per answer.
     """
     rng = random.Random(seed)
-    n_rooms = len(candidates)
-    want = targets(n_rooms, per_room)
+    want = targets(len(candidates), per_room)
     rooms_with: dict[tuple[int, str], list[int]] = defaultdict(list)
+    tree_of: dict[tuple[int, int, str], int] = {}
     for r, cands in enumerate(candidates):
-        for tree, cls in cands.items():
-            rooms_with[(tree, cls)].append(r)
+        for unit, cls, tree in cands:
+            if (r, unit, cls) not in tree_of:  # a room asks one question per (unit, answer)
+                tree_of[(r, unit, cls)] = tree
+                rooms_with[(unit, cls)].append(r)
     complete: dict[str, list[int]] = defaultdict(list)
-    for tree in sorted({t for t, _ in rooms_with}):
-        qtype = tree_types[tree]
-        if all((tree, c) in rooms_with for c in ANSWER_CLASSES[qtype]):
-            complete[qtype].append(tree)
-    limit = {tree: min(len(rooms_with[(tree, c)]) for c in ANSWER_CLASSES[tree_types[tree]])
-             for trees in complete.values() for tree in trees}
+    for unit in sorted({u for u, _ in rooms_with}):
+        if all((unit, c) in rooms_with for c in ANSWER_CLASSES[unit_types[unit]]):
+            complete[unit_types[unit]].append(unit)
+    limit = {u: min(len(rooms_with[(u, c)]) for c in ANSWER_CLASSES[unit_types[u]])
+             for units in complete.values() for u in units}
 
     copies: dict[int, int] = {}
     for qtype in QUESTION_TYPES:
-        trees = complete[qtype]
-        rng.shuffle(trees)
-        if sum(limit[t] for t in trees) < want[qtype]:
-            raise KeqaError(f"cannot balance {qtype} questions: {sum(limit[t] for t in trees)} complete "
+        units = complete[qtype]
+        rng.shuffle(units)
+        if sum(limit[u] for u in units) < want[qtype]:
+            raise KeqaError(f"cannot balance {qtype} questions: {sum(limit[u] for u in units)} complete "
                             f"answer sets for {want[qtype]} needed",
                             hint="generate from more rooms, or with larger candidate pools")
-        copies.update(_spread(trees, limit, want[qtype]))
+        copies.update(_spread(units, limit, want[qtype]))
 
     for _ in range(30):
-        chosen, short = _fill_rooms(candidates, tree_types, rooms_with, copies, per_room, rng)
+        chosen, short = _fill_rooms(len(candidates), unit_types, rooms_with, copies, per_room, rng)
         if not short:
-            return chosen
-        for tree, missing in short.items():
-            copies[tree] -= missing
-            limit[tree] = copies[tree]  # this tree cannot hold more in these rooms
+            return [sorted(tree_of[(r, u, c)] for u, c in cells) for r, cells in enumerate(chosen)]
+        for unit, missing in short.items():
+            copies[unit] -= missing
+            limit[unit] = copies[unit]  # this unit cannot hold more in these rooms
         for qtype in QUESTION_TYPES:
-            lacking = want[qtype] - sum(copies.get(t, 0) for t in complete[qtype])
-            spare = [t for t in complete[qtype] if copies.get(t, 0) < limit[t]]
+            lacking = want[qtype] - sum(copies.get(u, 0) for u in complete[qtype])
+            spare = [u for u in complete[qtype] if copies.get(u, 0) < limit[u]]
             rng.shuffle(spare)
-            spare.sort(key=lambda t: copies.get(t, 0))
-            for tree in spare:
+            spare.sort(key=lambda u: copies.get(u, 0))
+            for unit in spare:
                 if lacking == 0:
                     break
-                copies[tree] = copies.get(tree, 0) + 1
+                copies[unit] = copies.get(unit, 0) + 1
                 lacking -= 1
             if lacking:
                 raise KeqaError(f"cannot balance {qtype} questions over these rooms ({lacking} short)",
@@ -104,11 +110,9 @@ def _spread(trees: list[int], limit: dict[int, int], total: int) -> dict[int, in
     return copies
 
 
-def _fill_rooms(candidates, tree_types, rooms_with, copies, per_room, rng):
-    n_rooms = len(candidates)
-    cells = [(tree, cls) for tree in sorted(copies) if copies[tree] for cls in ANSWER_CLASSES[tree_types[tree]]]
+def _fill_rooms(n_rooms, unit_types, rooms_with, copies, per_room, rng):
+    cells = [(u, cls) for u in sorted(copies) if copies[u] for cls in ANSWER_CLASSES[unit_types[u]]]
     rng.shuffle(cells)  # which cells a room fills first, so rooms get varied questions
-    cell_index = {cell: i for i, cell in enumerate(cells)}
     type_index = {t: i for i, t in enumerate(QUESTION_TYPES)}
     source, first_type, first_cell = 0, 1 + n_rooms, 1 + 5 * n_rooms
     sink = first_cell + len(cells)
@@ -123,24 +127,24 @@ def _fill_rooms(candidates, tree_types, rooms_with, copies, per_room, rng):
         edge(source, 1 + r, per_room)
         for t in range(4):
             edge(1 + r, first_type + 4 * r + t, PER_TYPE_IN_A_ROOM)
-    for (tree, cls), i in cell_index.items():
-        for r in rooms_with[(tree, cls)]:
-            edge(first_type + 4 * r + type_index[tree_types[tree]], first_cell + i, 1)
-        edge(first_cell + i, sink, copies[tree])
+    for i, (unit, cls) in enumerate(cells):
+        for r in rooms_with[(unit, cls)]:
+            edge(first_type + 4 * r + type_index[unit_types[unit]], first_cell + i, 1)
+        edge(first_cell + i, sink, copies[unit])
     graph = csr_matrix((np.array(caps, dtype=np.int32), (np.array(rows), np.array(cols))),
                        shape=(sink + 1, sink + 1))
     flow = maximum_flow(graph, source, sink, method="dinic").flow.tocoo()
 
-    chosen: list[list[int]] = [[] for _ in range(n_rooms)]
+    chosen: list[list[tuple[int, str]]] = [[] for _ in range(n_rooms)]
     filled: dict[tuple[int, str], int] = defaultdict(int)
     for a, b, f in zip(flow.row, flow.col, flow.data):
         if f > 0 and first_type <= a < first_cell and first_cell <= b < sink:
-            tree, cls = cells[b - first_cell]
-            chosen[(a - first_type) // 4].append(tree)
-            filled[(tree, cls)] += 1
+            cell = cells[b - first_cell]
+            chosen[(a - first_type) // 4].append(cell)
+            filled[cell] += 1
     short = {}
-    for tree, cls in cells:
-        missing = copies[tree] - filled[(tree, cls)]
+    for unit, cls in cells:
+        missing = copies[unit] - filled[(unit, cls)]
         if missing:
-            short[tree] = max(short.get(tree, 0), missing)
-    return [sorted(c) for c in chosen], short
+            short[unit] = max(short.get(unit, 0), missing)
+    return chosen, short

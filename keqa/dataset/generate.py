@@ -33,7 +33,8 @@ from keqa.dataset.knowledge import load_knowledge
 from keqa.dataset.render import Renderer
 from keqa.dataset.rooms import ROOM_TYPES, load_rooms, room_ids, room_type_vocabularies
 from keqa.dataset.sample import TreeSampler
-from keqa.dataset.trees import QUESTION_TYPES, SUBSETS, Knowledge, Question, answer_class, subtag, tag
+from keqa.dataset.trees import (QUESTION_TYPES, SUBSETS, Knowledge, Question, answer_class, language_features,
+                                subtag, tag)
 from keqa.db import connect, database_url
 from keqa.errors import BadInput, KeqaError
 
@@ -52,6 +53,7 @@ class Report:
     sql_checked: int = 0
     out: Path | None = None
     seconds: dict = field(default_factory=dict)
+    balanced_by: dict = field(default_factory=dict)   # split -> 'tree' or 'subtag'
 
 
 @dataclass
@@ -173,6 +175,29 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
 
 # -- the parent ---------------------------------------------------------------------------------
 
+def _balance(context: Context, part: list[tuple[str, dict[int, str]]], seed: str) -> tuple[list[list[int]], str]:
+    """Balance per tree; where the rooms are too few for that, per sub-tag signature."""
+    tree_types = {i: q.qtype for i, q in enumerate(context.trees)}
+    by_tree = [[(tree, cls, tree) for tree, cls in sorted(c.items())] for _, c in part]
+    try:
+        return balance.select(by_tree, tree_types, QUESTIONS_PER_ROOM, seed), "tree"
+    except KeqaError:
+        pass
+    signatures: dict[str, int] = {}
+    unit_of = {}
+    for i, q in enumerate(context.trees):
+        unit_of[i] = signatures.setdefault(signature(q), len(signatures))
+    unit_types = {u: sig.split("|")[0] for sig, u in signatures.items()}
+    by_subtag = [[(unit_of[tree], cls, tree) for tree, cls in sorted(c.items())] for _, c in part]
+    return balance.select(by_subtag, unit_types, QUESTIONS_PER_ROOM, seed), "subtag"
+
+
+def signature(q: Question) -> str:
+    """A sub-tag without its answer: type, comparator, filters per group, language features."""
+    sizes = "_".join(str(len(g.filters)) for g in q.groups)
+    return f"{q.qtype}|{q.comparator or ''}|{sizes}|{language_features(q)}"
+
+
 def _map(fn, batches, workers: int, context: Context, url: str, desc: str, progress: bool):
     bar = tqdm(total=sum(len(b) for b in batches), desc=desc, unit=" rooms", disable=not progress)
     results = []
@@ -211,14 +236,12 @@ def generate(subset: str, rooms: list[str] | None = None, workers: int = 1, seed
     report.seconds["candidates"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    tree_types = [q.qtype for q in context.trees]
     chosen: dict[str, list[int]] = {}
     for split in ("train", "test"):
         part = [(room, c) for room, s, c in found if s == split]
-        if not part:
-            continue
-        picks = balance.select([c for _, c in part], tree_types, QUESTIONS_PER_ROOM, f"{seed}/{subset}/{split}")
-        chosen.update({room: trees for (room, _), trees in zip(part, picks)})
+        if part:
+            picks, report.balanced_by[split] = _balance(context, part, f"{seed}/{subset}/{split}")
+            chosen.update({room: trees for (room, _), trees in zip(part, picks)})
     report.seconds["balance"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -99,9 +99,10 @@ class Renderer:
         return text, head, target
 
     def group_np(self, g: Group, rng: random.Random, plural: bool) -> tuple[str, list, list]:
+        """The group as a noun phrase; in the singular with its article ("an apple or a knife")."""
         if g.connector != "and":
             parts = [self.filter_np(f, rng, plural) for f in g.filters]
-            texts = [p[0] for p in parts]
+            texts = [p[0] if plural else self.a(p[0]) for p in parts]
             text = texts[0] if len(texts) == 1 else ", ".join(texts[:-1]) + " or " + texts[-1]
             return text, [p[1] for p in parts], [p[2] for p in parts]
         # The intersection: one head, then every filter's clause ("objects that are used to cut
@@ -125,7 +126,8 @@ class Renderer:
                 clauses.append(f"{'are' if plural else 'is'} {said}")
             heads.append(head)
             targets.append(target)
-        return f"{noun} that {' and '.join(clauses)}", heads, targets
+        text = f"{noun} that {' and '.join(clauses)}"
+        return (text if plural else self.a(text)), heads, targets
 
     # -- questions -------------------------------------------------------------------------------
 
@@ -137,7 +139,7 @@ class Renderer:
             name = "np" if len(q.groups) == 1 else f"np{i}"
             plural = f"{{{name}:pl}}" in template
             text, h, t = self.group_np(g, rng, plural)
-            slots[f"{name}:pl" if plural else f"{name}:a"] = text if plural else self.a(text)
+            slots[f"{name}:pl" if plural else f"{name}:a"] = text
             heads += h
             targets += t
         return fill(template, slots), Words(tuple(heads), tuple(targets))

@@ -3,8 +3,11 @@
 -- it; a second countertop with the salt and pepper shakers; the fridge with an egg in it; the
 -- knife in a drawer (the drawer left out here).
 
--- Without a room the scene graph is an error, not an empty room.
+-- Without a room the scene graph is an error, not an empty room. (Terse: the error's context
+-- line differs between PostgreSQL versions.)
+\set VERBOSITY terse
 SELECT keqa.objects_all();
+\set VERBOSITY default
 
 BEGIN;
 INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train') ON CONFLICT DO NOTHING;

@@ -1,0 +1,1 @@
+"""Rooms from the real AI2-THOR data and their ground-truth scene graphs."""
