@@ -5,7 +5,8 @@
 Per question type, a bag-of-words (unigrams and bigrams) logistic regression is trained on the
 train split's question texts and answers and scored on the test split, beside the per-type answer
 prior (always the most frequent train answer). A balanced dataset leaves the words nothing to
-tell: the issue's bar is no more than 3 points above the prior for any type.
+tell: the issue's bar is no more than 3 points above the prior for any type. (Enumerating
+answers are whole lists; the classifier learns the 300 most frequent of the train split.)
 """
 
 from __future__ import annotations
@@ -35,7 +36,12 @@ def main() -> None:
         test = [(q, a) for s, t, q, a in rows if s == "test" and t == qtype]
         if not train or not test:
             continue
-        prior_answer = Counter(a for _, a in train).most_common(1)[0][0]
+        frequent = Counter(a for _, a in train)
+        prior_answer = frequent.most_common(1)[0][0]
+        # Enumerating answers are lists, thousands of them: the classifier learns the 300 most
+        # frequent (the rest could hardly be guessed anyway), which keeps it to minutes.
+        keep = {a for a, _ in frequent.most_common(300)}
+        train = [(q, a if a in keep else "<rare>") for q, a in train]
         prior = sum(a == prior_answer for _, a in test) / len(test)
         vectorizer = CountVectorizer(ngram_range=(1, 2), min_df=2)
         x_train = vectorizer.fit_transform([q for q, _ in train])

@@ -32,7 +32,7 @@ def main() -> None:
             "rooms": r.rooms, "questions": r.questions, "candidates": r.candidates,
             "candidates_per_s": round(r.candidates / r.seconds["candidates"]),
             "answer_sql_per_s": round(r.sql_checked / r.seconds["questions"]),
-            "seconds": {k: round(v, 1) for k, v in r.seconds.items()}}
+            "balanced_by": r.balanced_by, "seconds": {k: round(v, 1) for k, v in r.seconds.items()}}
     results["total_minutes"] = round((time.perf_counter() - started) / 60, 1)
     results["workers"] = args.workers
     if args.json:
@@ -42,7 +42,7 @@ def main() -> None:
         r = results[subset]
         print(f"{subset}: {r['questions']:,} questions from {r['candidates']:,} candidates in {r['rooms']:,} rooms; "
               f"{r['candidates_per_s']:,} candidates/s, {r['answer_sql_per_s']:,} answer programs/s; "
-              f"stages (s): {r['seconds']}")
+              f"balanced per {r['balanced_by']}; stages (s): {r['seconds']}")
     print(f"both subsets: {results['total_minutes']} min with {args.workers} workers")
 
 

@@ -34,6 +34,8 @@ def generate(
     report = run(subset, rooms or None, workers=workers, seed=seed, out=out, progress=not quiet)
     console.print(f"{report.questions:,} questions for {report.rooms:,} rooms ({report.candidates:,} candidates "
                   f"evaluated; every answer program checked on PostgreSQL)")
+    console.print("balanced per " + ", ".join(f"{u} in {split}" for split, u in report.balanced_by.items())
+                  + " (each chosen question, or sub-tag, asked equally often with every answer)")
     console.print(f"wrote {report.out}; took {report.seconds['total']:.0f} s")
 
 

@@ -6,13 +6,16 @@ that every sub-tag has a uniform answer distribution, then samples to exact per-
 the answers are made uniform per *tree*: each chosen question (its meaning, whatever words say it)
 is asked equally often with every answer of its type, in different rooms. That makes every
 sub-tag, every tag and every type uniform too, and leaves nothing in the words that tells the
-answer. The rooms are then filled exactly (10 questions each) by a maximum flow:
+answer. Where too few rooms ask each tree (a handful of rooms, not the full 6,000), the unit of
+balancing falls back to the paper's: the sub-tag's language features.
 
-    source --10--> room --4--> (room, type) --1--> (tree, answer) --copies--> sink
+Trees belong to a room type (they name objects possible there), so first a small integer program
+shares each type's questions among the room types, exactly filling each room type's rooms; then,
+per room type, a maximum flow fills every room with 10 questions:
 
-where a room links to (tree, answer) if that tree has that answer in that room. Where too few
-rooms ask each tree (a handful of rooms, not the full 6,000), the unit of balancing falls back to
-the paper's: the sub-tag's language features.
+    source --10--> room --6--> (room, type) --1--> (unit, answer) --copies--> sink
+
+where a room links to (unit, answer) if it has a question of that unit with that answer.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import random
 from collections import defaultdict
 
 import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_flow
 
@@ -29,7 +33,8 @@ from keqa.errors import KeqaError
 
 ANSWER_CLASSES = {"existence": ("Yes", "No"), "counting": ("0", "1", "2", "3", "4"),
                   "comparing": ("Yes", "No"), "enumerating": ("1", "2", "3", "4")}
-PER_TYPE_IN_A_ROOM = 4
+PER_TYPE_IN_A_ROOM = 6
+REPAIR_ROUNDS = 30
 
 
 def targets(rooms: int, per_room: int) -> dict[str, int]:
@@ -39,14 +44,18 @@ def targets(rooms: int, per_room: int) -> dict[str, int]:
     return {t: per_type[t] // len(ANSWER_CLASSES[t]) for t in QUESTION_TYPES}
 
 
-def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, str], per_room: int,
-           seed: str) -> list[list[int]]:
+def _cannot(what: str) -> KeqaError:
+    return KeqaError(f"cannot balance {what}", hint="generate from more rooms, or with larger candidate pools")
+
+
+def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, str], unit_groups: dict[int, str],
+           room_groups: list[str], per_room: int, seed: str) -> list[list[int]]:
     """Choose the questions of every room.
 
-    ``candidates[r]`` lists room r's (unit, answer class, tree): the unit is what balancing makes
-    uniform, a tree itself, or a sub-tag's language signature when too few rooms ask each tree.
-    Returns, per room, the chosen tree ids. Every chosen unit has each answer of its type equally
-    often, and each type has exactly ``targets()`` questions per answer.
+    ``candidates[r]`` lists room r's (unit, answer class, tree); ``unit_types`` and ``unit_groups``
+    give a unit's question type and room type, ``room_groups`` each room's room type. Returns, per
+    room, the chosen tree ids: every chosen unit has each answer of its type equally often, and
+    each type has exactly ``targets()`` questions per answer.
     """
     rng = random.Random(seed)
     want = targets(len(candidates), per_room)
@@ -57,62 +66,118 @@ def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, s
             if (r, unit, cls) not in tree_of:  # a room asks one question per (unit, answer)
                 tree_of[(r, unit, cls)] = tree
                 rooms_with[(unit, cls)].append(r)
-    complete: dict[str, list[int]] = defaultdict(list)
+    complete: dict[tuple[str, str], list[int]] = defaultdict(list)
+    limit: dict[int, int] = {}
     for unit in sorted({u for u, _ in rooms_with}):
-        if all((unit, c) in rooms_with for c in ANSWER_CLASSES[unit_types[unit]]):
-            complete[unit_types[unit]].append(unit)
-    limit = {u: min(len(rooms_with[(u, c)]) for c in ANSWER_CLASSES[unit_types[u]])
-             for units in complete.values() for u in units}
+        classes = ANSWER_CLASSES[unit_types[unit]]
+        if all((unit, c) in rooms_with for c in classes):
+            complete[(unit_groups[unit], unit_types[unit])].append(unit)
+            limit[unit] = min(len(rooms_with[(unit, c)]) for c in classes)
+
+    groups = sorted(set(room_groups))
+    supply = {g: per_room * room_groups.count(g) for g in groups}
+    share = _allocate(want, supply, {k: sum(limit[u] for u in units) for k, units in complete.items()})
 
     copies: dict[int, int] = {}
-    for qtype in QUESTION_TYPES:
-        units = complete[qtype]
+    for (g, qtype), n in share.items():
+        units = complete[(g, qtype)]
+        # Units that many rooms can answer every way first: room filling has the most freedom
+        # with them. Ties in a seeded random order.
         rng.shuffle(units)
-        if sum(limit[u] for u in units) < want[qtype]:
-            raise KeqaError(f"cannot balance {qtype} questions: {sum(limit[u] for u in units)} complete "
-                            f"answer sets for {want[qtype]} needed",
-                            hint="generate from more rooms, or with larger candidate pools")
-        copies.update(_spread(units, limit, want[qtype]))
+        units.sort(key=lambda u: -limit[u])
+        copies.update(_spread(units, limit, n))
 
-    for _ in range(30):
-        chosen, short = _fill_rooms(len(candidates), unit_types, rooms_with, copies, per_room, rng)
+    chosen: list[list[int]] = [[] for _ in candidates]
+    for g in groups:
+        rooms = [r for r, rg in enumerate(room_groups) if rg == g]
+        for r, cells in _fill_group(rooms, g, complete, unit_types, rooms_with, copies, limit, per_room, rng).items():
+            chosen[r] = sorted(tree_of[(r, u, c)] for u, c in cells)
+    return chosen
+
+
+def _allocate(want: dict[str, int], supply: dict[str, int], available: dict[tuple[str, str], int]):
+    """Copies per (room type, question type): each type's total exact, no room type over its rooms'
+    capacity, as close to proportional as integers allow (a tiny integer program)."""
+    groups, types = sorted(supply), list(QUESTION_TYPES)
+    keys = [(g, q) for g in groups for q in types]
+    n = len(keys)
+    total = sum(supply.values())
+    nominal = np.array([want[q] * supply[g] / total for g, q in keys])
+    size = np.array([len(ANSWER_CLASSES[q]) for _, q in keys], dtype=float)
+    # variables: x (copies) then d (distance from nominal); minimise sum(d)
+    c = np.concatenate([np.zeros(n), np.ones(n)])
+    rows, lo, hi = [], [], []
+    for q in types:  # each type's total, exactly
+        rows.append([1.0 if k[1] == q else 0.0 for k in keys] + [0.0] * n)
+        lo.append(want[q])
+        hi.append(want[q])
+    for g in groups:  # each room type's rooms, at most full
+        rows.append([size[i] if k[0] == g else 0.0 for i, k in enumerate(keys)] + [0.0] * n)
+        lo.append(0)
+        hi.append(supply[g])
+    eye = np.eye(n)
+    rows += list(np.hstack([eye, -eye]))       # x - d <= nominal
+    lo += [-np.inf] * n
+    hi += list(nominal)
+    rows += list(np.hstack([-eye, -eye]))      # -x - d <= -nominal
+    lo += [-np.inf] * n
+    hi += list(-nominal)
+    upper = np.concatenate([[available.get(k, 0) for k in keys], np.full(n, np.inf)])
+    result = milp(c, constraints=LinearConstraint(np.array(rows), lo, hi),
+                  integrality=np.concatenate([np.ones(n), np.zeros(n)]), bounds=Bounds(0, upper))
+    if not result.success:
+        raise _cannot("the question types over the room types of these rooms")
+    return {k: int(round(x)) for k, x in zip(keys, result.x[:n]) if round(x) > 0}
+
+
+def _spread(units: list[int], limit: dict[int, int], total: int) -> dict[int, int]:
+    """Copies per unit summing to ``total``, as even as the limits allow (many units, few copies each)."""
+    copies = dict.fromkeys(units, 0)
+    left, cap = total, 0
+    while left:
+        cap += 1
+        if cap > max(limit[u] for u in units):
+            raise _cannot(f"{total} questions over {len(units)} units")
+        for u in units:
+            if left and copies[u] < min(cap, limit[u]):
+                copies[u] += 1
+                left -= 1
+    return copies
+
+
+def _fill_group(rooms, group, complete, unit_types, rooms_with, copies, limit, per_room, rng):
+    """Fill one room type's rooms; where a unit's copies cannot all be placed, others take them."""
+    units = {u for (g, _), us in complete.items() if g == group for u in us}
+    gave_up: set[int] = set()
+    for _ in range(REPAIR_ROUNDS):
+        chosen, short = _flow(rooms, units, unit_types, rooms_with, copies, per_room, rng)
         if not short:
-            return [sorted(tree_of[(r, u, c)] for u, c in cells) for r, cells in enumerate(chosen)]
+            return chosen
+        gave_up |= set(short)
         for unit, missing in short.items():
             copies[unit] -= missing
-            limit[unit] = copies[unit]  # this unit cannot hold more in these rooms
-        for qtype in QUESTION_TYPES:
-            lacking = want[qtype] - sum(copies.get(u, 0) for u in complete[qtype])
-            spare = [u for u in complete[qtype] if copies.get(u, 0) < limit[u]]
+        for (g, qtype), members in complete.items():
+            if g != group:
+                continue
+            lacking = sum(short.get(u, 0) for u in members)
+            spare = [u for u in members if u not in gave_up and copies.get(u, 0) < limit[u]]
             rng.shuffle(spare)
-            spare.sort(key=lambda u: copies.get(u, 0))
+            spare.sort(key=lambda u: copies.get(u, 0) - limit[u])
             for unit in spare:
                 if lacking == 0:
                     break
                 copies[unit] = copies.get(unit, 0) + 1
                 lacking -= 1
             if lacking:
-                raise KeqaError(f"cannot balance {qtype} questions over these rooms ({lacking} short)",
-                                hint="generate from more rooms, or with larger candidate pools")
-    raise KeqaError("balancing did not converge", hint="generate from more rooms")
+                raise _cannot(f"{qtype} questions in the {group} rooms ({lacking} short)")
+    raise _cannot(f"the {group} rooms: room filling did not converge")
 
 
-def _spread(trees: list[int], limit: dict[int, int], total: int) -> dict[int, int]:
-    """Copies per tree summing to ``total``, as even as the limits allow (many trees, few copies each)."""
-    copies = dict.fromkeys(trees, 0)
-    left, cap = total, 0
-    while left:
-        cap += 1
-        for t in trees:
-            if left and copies[t] < min(cap, limit[t]):
-                copies[t] += 1
-                left -= 1
-    return copies
-
-
-def _fill_rooms(n_rooms, unit_types, rooms_with, copies, per_room, rng):
-    cells = [(u, cls) for u in sorted(copies) if copies[u] for cls in ANSWER_CLASSES[unit_types[u]]]
+def _flow(rooms, units, unit_types, rooms_with, copies, per_room, rng):
+    cells = [(u, cls) for u in sorted(units) if copies.get(u) for cls in ANSWER_CLASSES[unit_types[u]]]
     rng.shuffle(cells)  # which cells a room fills first, so rooms get varied questions
+    local = {r: i for i, r in enumerate(rooms)}
+    n_rooms = len(rooms)
     type_index = {t: i for i, t in enumerate(QUESTION_TYPES)}
     source, first_type, first_cell = 0, 1 + n_rooms, 1 + 5 * n_rooms
     sink = first_cell + len(cells)
@@ -123,24 +188,24 @@ def _fill_rooms(n_rooms, unit_types, rooms_with, copies, per_room, rng):
         cols.append(b)
         caps.append(c)
 
-    for r in range(n_rooms):
-        edge(source, 1 + r, per_room)
+    for i in range(n_rooms):
+        edge(source, 1 + i, per_room)
         for t in range(4):
-            edge(1 + r, first_type + 4 * r + t, PER_TYPE_IN_A_ROOM)
-    for i, (unit, cls) in enumerate(cells):
+            edge(1 + i, first_type + 4 * i + t, PER_TYPE_IN_A_ROOM)
+    for j, (unit, cls) in enumerate(cells):
         for r in rooms_with[(unit, cls)]:
-            edge(first_type + 4 * r + type_index[unit_types[unit]], first_cell + i, 1)
-        edge(first_cell + i, sink, copies[unit])
+            edge(first_type + 4 * local[r] + type_index[unit_types[unit]], first_cell + j, 1)
+        edge(first_cell + j, sink, copies[unit])
     graph = csr_matrix((np.array(caps, dtype=np.int32), (np.array(rows), np.array(cols))),
                        shape=(sink + 1, sink + 1))
     flow = maximum_flow(graph, source, sink, method="dinic").flow.tocoo()
 
-    chosen: list[list[tuple[int, str]]] = [[] for _ in range(n_rooms)]
+    chosen: dict[int, list[tuple[int, str]]] = {r: [] for r in rooms}
     filled: dict[tuple[int, str], int] = defaultdict(int)
     for a, b, f in zip(flow.row, flow.col, flow.data):
         if f > 0 and first_type <= a < first_cell and first_cell <= b < sink:
             cell = cells[b - first_cell]
-            chosen[(a - first_type) // 4].append(cell)
+            chosen[rooms[(a - first_type) // 4]].append(cell)
             filled[cell] += 1
     short = {}
     for unit, cls in cells:

@@ -116,8 +116,8 @@ def _init_worker(context: Context, url: str) -> None:
     os.environ["KEQA_DATABASE_URL"] = url
 
 
-def _candidates(room_batch: list[str]) -> list[tuple[str, str, dict[int, str]]]:
-    """(room, split, {tree id: answer class}) for the trees each room evaluates."""
+def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, str]]]:
+    """(room, split, room type, {tree id: answer class}) for the trees each room evaluates."""
     ctx = _context
     evaluator = Evaluator(ctx.knowledge)
     with connect() as conn:
@@ -133,7 +133,7 @@ def _candidates(room_batch: list[str]) -> list[tuple[str, str, dict[int, str]]]:
                 answer = evaluator.answer(q, room)
                 if _valid(q, answer):
                     found[tree] = answer_class(q, answer)
-        out.append((room.room_id, room.split, found))
+        out.append((room.room_id, room.split, room.room_type, found))
     return out
 
 
@@ -175,21 +175,24 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
 
 # -- the parent ---------------------------------------------------------------------------------
 
-def _balance(context: Context, part: list[tuple[str, dict[int, str]]], seed: str) -> tuple[list[list[int]], str]:
+def _balance(context: Context, part: list[tuple[str, str, dict[int, str]]], seed: str):
     """Balance per tree; where the rooms are too few for that, per sub-tag signature."""
     tree_types = {i: q.qtype for i, q in enumerate(context.trees)}
-    by_tree = [[(tree, cls, tree) for tree, cls in sorted(c.items())] for _, c in part]
+    tree_groups = {i: room_type for room_type, pools in context.pools.items()
+                   for ids in pools.values() for i in ids}
+    room_groups = [room_type for _, room_type, _ in part]
+    by_tree = [[(tree, cls, tree) for tree, cls in sorted(c.items())] for _, _, c in part]
     try:
-        return balance.select(by_tree, tree_types, QUESTIONS_PER_ROOM, seed), "tree"
+        return balance.select(by_tree, tree_types, tree_groups, room_groups, QUESTIONS_PER_ROOM, seed), "tree"
     except KeqaError:
         pass
     signatures: dict[str, int] = {}
-    unit_of = {}
-    for i, q in enumerate(context.trees):
-        unit_of[i] = signatures.setdefault(signature(q), len(signatures))
-    unit_types = {u: sig.split("|")[0] for sig, u in signatures.items()}
-    by_subtag = [[(unit_of[tree], cls, tree) for tree, cls in sorted(c.items())] for _, c in part]
-    return balance.select(by_subtag, unit_types, QUESTIONS_PER_ROOM, seed), "subtag"
+    unit_of = {i: signatures.setdefault(f"{tree_groups[i]}|{signature(q)}", len(signatures))
+               for i, q in enumerate(context.trees)}
+    unit_types = {u: sig.split("|")[1] for sig, u in signatures.items()}
+    unit_groups = {u: sig.split("|")[0] for sig, u in signatures.items()}
+    by_subtag = [[(unit_of[tree], cls, tree) for tree, cls in sorted(c.items())] for _, _, c in part]
+    return balance.select(by_subtag, unit_types, unit_groups, room_groups, QUESTIONS_PER_ROOM, seed), "subtag"
 
 
 def signature(q: Question) -> str:
@@ -232,16 +235,16 @@ def generate(subset: str, rooms: list[str] | None = None, workers: int = 1, seed
     t = time.perf_counter()
     batches = [ids[i:i + ROOMS_PER_TASK] for i in range(0, len(ids), ROOMS_PER_TASK)]
     found = _map(_candidates, batches, workers, context, url, f"{subset}: candidate questions", progress)
-    report.candidates = sum(len(c) for _, _, c in found)
+    report.candidates = sum(len(c) for *_, c in found)
     report.seconds["candidates"] = time.perf_counter() - t
 
     t = time.perf_counter()
     chosen: dict[str, list[int]] = {}
     for split in ("train", "test"):
-        part = [(room, c) for room, s, c in found if s == split]
+        part = [(room, room_type, c) for room, s, room_type, c in found if s == split]
         if part:
             picks, report.balanced_by[split] = _balance(context, part, f"{seed}/{subset}/{split}")
-            chosen.update({room: trees for (room, _), trees in zip(part, picks)})
+            chosen.update({room: trees for (room, _, _), trees in zip(part, picks)})
     report.seconds["balance"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -18,6 +18,7 @@ HEAD_KINDS = ("category", "knowledge", "any")
 HEAD_WEIGHTS = (0.45, 0.35, 0.20)
 RELATION_PROBABILITY = 0.5   # of a category or knowledge head
 FROM_PRIORS = 0.6            # a relation drawn from where such objects are found in training rooms
+BROAD = 3                    # categories a clause selects to head an Enumerating question
 
 
 class TreeSampler:
@@ -29,6 +30,10 @@ class TreeSampler:
         self.clauses = sorted(clauses, key=Knowledge.key)
         self.clause_weights = [sum(frequency.get(c, 0) for c in clauses[k]) for k in self.clauses]
         self.selects = clauses
+        # What an Enumerating question lists must not be told by its words: its head may be of
+        # several types (a clause of 3 or more, or any object), never one category.
+        self.broad = [k for k in self.clauses if len(clauses[k]) >= BROAD]
+        self.broad_weights = [sum(frequency.get(c, 0) for c in clauses[k]) for k in self.broad]
 
     def _relation(self, rng: random.Random, head) -> tuple[str, str]:
         heads = [head] if isinstance(head, str) else sorted(self.selects[head]) if head else []
@@ -40,29 +45,35 @@ class TreeSampler:
         relation = rng.choice(choices)
         return relation, rng.choice([t for t in self.vocabulary.targets[relation] if t != head])
 
-    def filter(self, rng: random.Random, kinds=HEAD_KINDS, weights=HEAD_WEIGHTS) -> Filter:
+    def filter(self, rng: random.Random, kinds=HEAD_KINDS, weights=HEAD_WEIGHTS, broad: bool = False) -> Filter:
         kind = rng.choices(kinds, weights)[0]
         if kind == "any":
             return Filter(None, *self._relation(rng, None))
         if kind == "category":
             head = rng.choices(self.vocabulary.categories, self.vocabulary.weights)[0]
+        elif broad:
+            head = rng.choices(self.broad, self.broad_weights)[0]
         else:
             head = rng.choices(self.clauses, self.clause_weights)[0]
         if rng.random() < RELATION_PROBABILITY:
             return Filter(head, *self._relation(rng, head))
         return Filter(head)
 
-    def group(self, rng: random.Random) -> Group:
+    def group(self, rng: random.Random, listing: bool = False) -> Group:
+        """A group of filters; ``listing`` for an Enumerating question (see ``broad``)."""
         if self.subset == "keqa":
+            if listing:
+                return Group((self.filter(rng, ("knowledge", "any"), (0.6, 0.4), broad=True),))
             return Group((self.filter(rng),))
         n = rng.choice((2, 3))
         connector = rng.choice(("and", "or"))
         if connector == "or":
             filters = [self.filter(rng) for _ in range(n)]
-        else:  # the intersection names at most one category, its first head
-            filters = [self.filter(rng)] + [self.filter(rng, ("knowledge", "any"), (0.6, 0.4)) for _ in range(n - 1)]
+        else:  # the intersection names at most one category, its first head (none in a listing)
+            first = self.filter(rng, ("knowledge", "any"), (0.6, 0.4), broad=True) if listing else self.filter(rng)
+            filters = [first] + [self.filter(rng, ("knowledge", "any"), (0.6, 0.4)) for _ in range(n - 1)]
         if len({f.key() for f in filters}) < n:
-            return self.group(rng)
+            return self.group(rng, listing)
         return Group(tuple(filters), connector)
 
     def question(self, rng: random.Random, qtype: str) -> Question:
@@ -71,7 +82,7 @@ class TreeSampler:
             while b.key() == a.key():
                 b = self.group(rng)
             return Question(qtype, (a, b), rng.choice(("more", "less")))
-        return Question(qtype, (self.group(rng),))
+        return Question(qtype, (self.group(rng, listing=qtype == "enumerating"),))
 
     def pool(self, seed: str, qtype: str, size: int) -> list[Question]:
         """``size`` distinct trees, the same for the same seed."""
