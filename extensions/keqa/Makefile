@@ -2,9 +2,11 @@
 #   make install PG_CONFIG=/usr/lib/postgresql/15/bin/pg_config
 #   make installcheck KEQA_REGRESS_DB=keqa_regress   (a database keqa has migrated and loaded:
 #                                                    KEQA_DATABASE_URL=... keqa db migrate && keqa kg import)
-# The current version's install script is built from ../../sql/ (one family of objects per file);
-# released versions keep their frozen script. To release a new version: freeze the built script as
-# keqa--OLD.sql, write keqa--OLD--NEW.sql (and its way back), bump default_version in keqa.control.
+# The current version's install script is built from ../../sql/ (one family of objects per file).
+# The first release keeps its frozen script, keqa--1.0.sql; every later version is reached from it
+# through the upgrade scripts (PostgreSQL follows the chain for CREATE EXTENSION ... VERSION too).
+# To release a new version: write keqa--CUR--NEW.sql (and its way back) with what sql/ adds, and
+# bump default_version in keqa.control.
 
 EXTENSION = keqa
 EXTVERSION = $(shell sed -n "s/^default_version *= *'\(.*\)'/\1/p" keqa.control)

@@ -1,7 +1,8 @@
 """Where the source data is, file by file.
 
-Looked for, in order: ``KEQA_DATA_DIR``; ``../shared/data`` beside a checkout of keqa; the user
-cache, where ``keqa data fetch`` puts what it downloads. A missing file is an error that names it
+Looked for, in order: ``KEQA_DATA_DIR``; ``../shared/data`` beside a checkout of keqa (the one an
+editable install runs from, or the one the current directory is in, since ``pip install .`` puts
+the package elsewhere); the user cache, where ``keqa data fetch`` puts what it downloads. A missing file is an error that names it
 and says how to get it.
 """
 
@@ -40,9 +41,23 @@ FILES = {
 }
 
 
-def checkout_data_dir() -> Path:
-    """``../shared/data`` beside the checkout keqa runs from."""
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+def _is_checkout(folder: Path) -> bool:
+    pyproject = folder / "pyproject.toml"
+    return pyproject.is_file() and 'name = "keqa"' in pyproject.read_text(errors="replace")
+
+
+def checkout_data_dirs() -> list[Path]:
+    """``../shared/data`` beside the checkout keqa runs from, and beside the one the current
+    directory is in (if different)."""
+    here = Path.cwd().resolve()
+    candidates = [Path(__file__).resolve().parents[2], here, *here.parents]
+    roots = []
+    for folder in candidates:
+        if _is_checkout(folder):
+            data = folder.parent / "shared" / "data"
+            if data not in roots:
+                roots.append(data)
+    return roots
 
 
 def fetched_data_dir() -> Path:
@@ -54,7 +69,7 @@ def data_file(relative: str) -> Path:
     if relative not in FILES:
         raise ValueError(f"{relative} is not a keqa source data file")
     env = os.environ.get("KEQA_DATA_DIR")
-    roots = [Path(env)] if env else [checkout_data_dir(), fetched_data_dir()]
+    roots = [Path(env)] if env else [*checkout_data_dirs(), fetched_data_dir()]
     for root in roots:
         path = root / relative
         if path.is_file():
