@@ -122,16 +122,20 @@ def test_extension_groups_have_two_or_three_filters(rooms, tmp_path):
 
 
 def test_a_program_that_disagrees_with_the_evaluator_stops_generation(db_url, rooms, monkeypatch):
-    """Break the evaluator's knowledge and the generator must refuse, not store a wrong answer."""
-    real = gen.build_context
+    """Break the evaluator's knowledge when the chosen questions are checked (the candidates and
+    the balance stay honest) and the generator must refuse, not store a wrong answer."""
+    honest_questions = gen._questions
 
-    def lying(conn, subset, seed):
-        ctx = real(conn, subset, seed)
-        for clause in ctx.knowledge:
-            ctx.knowledge[clause] = frozenset()  # the evaluator now knows no object has any knowledge
-        return ctx
+    def lying(batch):
+        ctx = gen._context
+        honest = ctx.knowledge
+        ctx.knowledge = {clause: frozenset() for clause in honest}  # no object has any knowledge
+        try:
+            return honest_questions(batch)
+        finally:
+            ctx.knowledge = honest
 
-    monkeypatch.setattr(gen, "build_context", lying)
+    monkeypatch.setattr(gen, "_questions", lying)
     with psycopg.connect(db_url) as conn:
         before = conn.execute("SELECT count(*), md5(string_agg(question, '' ORDER BY question_id)) "
                               "FROM keqa.dataset_questions").fetchone()
