@@ -24,17 +24,8 @@ import time
 import inflect
 import psycopg
 
-from keqa.db import database_url, migrate
+from keqa.db import database_url, fresh_database, migrate
 from keqa.kg import importer
-
-
-def bench_database(url: str) -> str:
-    params = psycopg.conninfo.conninfo_to_dict(url)
-    with psycopg.connect(url, autocommit=True) as c:
-        c.execute("DROP DATABASE IF EXISTS keqa_bench WITH (FORCE)")
-        c.execute("CREATE DATABASE keqa_bench")
-    params["dbname"] = "keqa_bench"
-    return psycopg.conninfo.make_conninfo(**params)
 
 
 def timed(conn, query: str, args_list) -> list[float]:
@@ -68,7 +59,7 @@ def main() -> None:
     rng = random.Random(args.seed)
     engine = inflect.engine()
 
-    url = bench_database(database_url())
+    url = fresh_database(database_url(), "keqa_bench")
     migrate.migrate(url)
     results = {}
     with psycopg.connect(url) as conn:

@@ -21,17 +21,8 @@ from collections import Counter
 
 import psycopg
 
-from keqa.db import database_url, migrate
+from keqa.db import database_url, fresh_database, migrate
 from keqa.scenes import loader, priors, relations, rooms, stats, thor
-
-
-def bench_database(url: str) -> str:
-    params = psycopg.conninfo.conninfo_to_dict(url)
-    with psycopg.connect(url, autocommit=True) as c:
-        c.execute("DROP DATABASE IF EXISTS keqa_bench_scenes WITH (FORCE)")
-        c.execute("CREATE DATABASE keqa_bench_scenes")
-    params["dbname"] = "keqa_bench_scenes"
-    return psycopg.conninfo.make_conninfo(**params)
 
 
 def main() -> None:
@@ -42,7 +33,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args()
 
-    url = bench_database(database_url())
+    url = fresh_database(database_url(), "keqa_bench_scenes")
     migrate.migrate(url)
     out: dict = {"variants": args.variants, "workers": args.workers, "cpus": os.cpu_count()}
     with psycopg.connect(url, autocommit=True) as conn:

@@ -68,16 +68,6 @@ def conn(db_url):
         c.rollback()
 
 
-def fresh_database(url: str, name: str) -> str:
-    """Create (or recreate) an empty database on the server of ``url``; return its URL."""
-    params = psycopg.conninfo.conninfo_to_dict(url)
-    with psycopg.connect(url, autocommit=True) as c:
-        c.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        c.execute(f'CREATE DATABASE "{name}"')
-    params["dbname"] = name
-    return psycopg.conninfo.make_conninfo(**params)
-
-
 @pytest.fixture(scope="session")
 def pg15():
     """A PostgreSQL 15 server (Debian's) with the keqa extension installed by `make install`.

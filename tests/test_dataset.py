@@ -98,6 +98,29 @@ def test_programs_quote_the_question(keqa_jsonl):
                 assert phrase.lower() in text, (phrase, r["question"])
 
 
+@pytest.mark.parametrize("relation, phrase, reads_well", [
+    ("IsA", "herb", True), ("IsA", "musical instrument", True),
+    ("IsA", "useful", False), ("IsA", "frequently", False), ("IsA", "db context", False),  # cn100k's noise
+    ("HasA", "handle", True), ("HasA", "write knowledge", False),
+    ("HasProperty", "sharp", True), ("HasProperty", "broken", True), ("HasProperty", "interest", False),
+    ("ReceivesAction", "eaten", True), ("ReceivesAction", "eat", False),
+    ("UsedFor", "cut food", True), ("UsedFor", "help you", False),
+])
+def test_knowledge_clauses_read_as_english(relation, phrase, reads_well):
+    from keqa.dataset.knowledge import _reads_well
+
+    assert _reads_well(relation, phrase) is reads_well
+
+
+def test_acronyms_take_a_plain_plural():
+    from keqa.dataset.grammar import load_grammar
+    from keqa.dataset.render import Renderer
+
+    renderer = Renderer(load_grammar(), {"CD": "cd", "Television": "television"})
+    assert renderer.plural("CD") == "CDs" and renderer.plural("TV stand") == "TV stands"
+    assert renderer.plural("television") == "televisions"
+
+
 def test_same_seed_same_bytes_with_any_number_of_workers(rooms, keqa_jsonl, tmp_path):
     again = tmp_path / "again.jsonl"
     gen.generate("keqa", rooms, workers=1, seed=7, out=again, progress=False)

@@ -11,8 +11,8 @@ import time
 import psycopg
 import pytest
 
-from conftest import KEQA, fresh_database
-from keqa.db import migrate
+from conftest import KEQA
+from keqa.db import fresh_database, migrate
 from keqa.kg import age, importer
 from keqa.kg.conceptnet import RawEdge, relation_uri, term_uri
 from keqa.kg.stats import graph_stats

@@ -10,8 +10,7 @@ from __future__ import annotations
 import psycopg
 import pytest
 
-from conftest import fresh_database
-from keqa.db import extension, migrate
+from keqa.db import extension, fresh_database, migrate
 from keqa.kg import importer
 
 FIRST = "0001_knowledge_graph"

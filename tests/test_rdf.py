@@ -8,8 +8,8 @@ import psycopg
 import pytest
 import rdflib
 
-from conftest import KEQA, fresh_database
-from keqa.db import migrate
+from conftest import KEQA
+from keqa.db import fresh_database, migrate
 from keqa.errors import BadInput
 from keqa.kg import importer, rdf
 

@@ -14,8 +14,8 @@ import numpy as np
 import psycopg
 import pytest
 
-from conftest import KEQA, fresh_database
-from keqa.db import database_url, migrate
+from conftest import KEQA
+from keqa.db import database_url, fresh_database, migrate
 from keqa.scenes import geometry, loader, priors, quantities, relations, rooms, stats, thor
 
 FLOORPLANS = [2, 27, 201, 227, 301, 327, 401, 427]     # a train and a test FloorPlan per room type

@@ -42,8 +42,8 @@ def print_report(report: importer.ImportReport, mirror: age.MirrorReport | None,
     if mirror:
         console.print(f"Apache AGE graph '{age.GRAPH}': {mirror.vertices:,} vertices, {mirror.edges:,} edges")
     elif age_missing:
-        console.print(f"[yellow]Apache AGE is not available on this server: no Cypher graph "
-                      f"(everything else works).[/yellow]")
+        console.print("[yellow]Apache AGE is not available on this server: no Cypher graph "
+                      "(everything else works).[/yellow]")
     console.print(f"took {report.seconds:.1f} s")
 
 

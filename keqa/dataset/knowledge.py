@@ -20,7 +20,8 @@ _NOT_A_CLAUSE = {"you", "your", "i", "me", "my", "we", "us", "our", "someone", "
                  "person", "people", "it", "they", "them", "he", "she", "thing", "things", "one", "be"}
 # An IsA clause names a class ("a type of herb"); crowd-sourced IsA tails are often descriptions.
 _NOT_A_CLASS = {"than", "of", "for", "with", "to", "in", "on", "very", "usually", "often", "most", "more",
-                "less", "part", "kind", "type", "form", "way", "example", "not", "and", "or", "good", "bad"}
+                "less", "part", "kind", "type", "form", "way", "example", "not", "and", "or", "good", "bad",
+                "better", "best"}
 
 
 @dataclass
@@ -37,11 +38,41 @@ class KnowledgeBase:
         return out
 
 
+# Relations whose tail is a thing ("part of a car", "found in a kitchen"), and one whose tail is a
+# quality ("that is sharp").
+_NOUN_PHRASE_TAILS = {"IsA", "AtLocation", "PartOf", "HasA", "MadeOf"}
+
+
+def _names_a_thing(phrase: str) -> bool:
+    """English words ending in a noun, not starting with a verb: "a type of herb", "has a handle",
+    not cn100k's "useful", "frequently", "db context", "poreous" or "has a write knowledge"."""
+    from lemminflect import getAllLemmas
+
+    words = phrase.split()
+    readings = [getAllLemmas(w) for w in words]
+    if not all(readings) or "NOUN" not in readings[-1]:
+        return False
+    return len(words) == 1 or set(readings[0]) != {"VERB"}
+
+
+def _names_a_quality(phrase: str) -> bool:
+    """An adjective or a participle last: "sharp", "broken", not "interest"."""
+    from lemminflect import getAllLemmas
+
+    last = phrase.split()[-1]
+    readings = getAllLemmas(last)
+    return "ADJ" in readings or last not in readings.get("VERB", (last,))
+
+
 def _reads_well(relation: str, phrase: str) -> bool:
     if not _PLAIN.match(phrase) or set(phrase.split()) & _NOT_A_CLAUSE:
         return False
     if relation == "IsA" and set(phrase.split()) & _NOT_A_CLASS:
         return False
+    if relation in _NOUN_PHRASE_TAILS and not _names_a_thing(phrase):
+        return False
+    if relation == "HasProperty":
+        return _names_a_quality(phrase)
     if relation == "ReceivesAction":  # "can be {x}" needs a participle: "eaten", not cn100k's "eat"
         from lemminflect import getInflection, getLemma
 

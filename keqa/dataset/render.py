@@ -53,7 +53,9 @@ class Renderer:
 
     def plural(self, noun_phrase: str) -> str:
         words = noun_phrase.split(" ")
-        return " ".join(words[:-1] + [self.inflect.plural_noun(words[-1]) or words[-1]])
+        last = words[-1]
+        plural = last + "s" if last.isupper() else self.inflect.plural_noun(last) or last  # CDs, TVs
+        return " ".join(words[:-1] + [plural])
 
     def a(self, phrase: str) -> str:
         return self.inflect.a(phrase)

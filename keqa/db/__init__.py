@@ -1,5 +1,5 @@
 """The database: the embedded server, connections, migrations and the keqa extension."""
 
-from keqa.db.connection import connect, database_url
+from keqa.db.connection import connect, database_url, fresh_database
 
-__all__ = ["connect", "database_url"]
+__all__ = ["connect", "database_url", "fresh_database"]

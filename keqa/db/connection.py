@@ -72,3 +72,14 @@ def connect(url: str | None = None, *, autocommit: bool = False) -> Iterator[psy
             yield conn
     finally:
         conn.close()
+
+
+def fresh_database(url: str, name: str) -> str:
+    """Create (or recreate) an empty database named ``name`` on the server of ``url``; its URL.
+    Benchmarks and tests work in such databases and leave the user's alone."""
+    params = psycopg.conninfo.conninfo_to_dict(url)
+    with psycopg.connect(url, autocommit=True) as c:
+        c.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        c.execute(f'CREATE DATABASE "{name}"')
+    params["dbname"] = name
+    return psycopg.conninfo.make_conninfo(**params)
