@@ -1,0 +1,1 @@
+"""Program synthesis: text-to-SQL models, decoding, and the safe executor."""
