@@ -59,22 +59,33 @@ class TreeSampler:
             return Filter(head, *self._relation(rng, head))
         return Filter(head)
 
+    def possible(self, group: Group) -> frozenset[str]:
+        """The categories a group's heads can select (whatever the relations and the room)."""
+        sets = [frozenset(self.vocabulary.categories) if f.head is None
+                else frozenset((f.head,)) if isinstance(f.head, str) else self.selects[f.head]
+                for f in group.filters]
+        union = group.connector == "or"
+        return frozenset().union(*sets) if union else frozenset.intersection(*sets)
+
     def group(self, rng: random.Random, listing: bool = False) -> Group:
-        """A group of filters; ``listing`` for an Enumerating question (see ``broad``)."""
+        """A group of filters. What an Enumerating question lists (``listing``) must not be told by
+        its words: its filters never name a category, their clauses are broad, and together
+        they can select at least ``BROAD`` categories."""
+        broad = ("knowledge", "any"), (0.6, 0.4)
         if self.subset == "keqa":
+            return Group((self.filter(rng, *broad, broad=True) if listing else self.filter(rng),))
+        while True:
+            n = rng.choice((2, 3))
+            connector = rng.choice(("and", "or"))
             if listing:
-                return Group((self.filter(rng, ("knowledge", "any"), (0.6, 0.4), broad=True),))
-            return Group((self.filter(rng),))
-        n = rng.choice((2, 3))
-        connector = rng.choice(("and", "or"))
-        if connector == "or":
-            filters = [self.filter(rng) for _ in range(n)]
-        else:  # the intersection names at most one category, its first head (none in a listing)
-            first = self.filter(rng, ("knowledge", "any"), (0.6, 0.4), broad=True) if listing else self.filter(rng)
-            filters = [first] + [self.filter(rng, ("knowledge", "any"), (0.6, 0.4)) for _ in range(n - 1)]
-        if len({f.key() for f in filters}) < n:
-            return self.group(rng, listing)
-        return Group(tuple(filters), connector)
+                filters = [self.filter(rng, *broad, broad=True) for _ in range(n)]
+            elif connector == "or":
+                filters = [self.filter(rng) for _ in range(n)]
+            else:  # the intersection names at most one category, its first head
+                filters = [self.filter(rng)] + [self.filter(rng, *broad) for _ in range(n - 1)]
+            group = Group(tuple(filters), connector)
+            if len({f.key() for f in filters}) == n and (not listing or len(self.possible(group)) >= BROAD):
+                return group
 
     def question(self, rng: random.Random, qtype: str) -> Question:
         if qtype == "comparing":
