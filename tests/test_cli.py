@@ -51,6 +51,7 @@ def test_demo_prints_real_lookups(db_url):
     assert "Knife: knife -UsedFor-> cut food" in out
     assert "BasketBall: basketball -IsA-> ball -IsA-> game equipment" in out
     assert "SaltShaker" in out and "PaperTowelRoll" in out
+    assert "Questions in FloorPlan28_v3" in out and "SELECT cardinality(keqa.objects_named('apples'))" in out
 
 
 def test_kg_link_and_query(db_url):

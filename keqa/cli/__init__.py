@@ -25,13 +25,16 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    from keqa.cli import data, dataset, db, demo, kg, scenes
+    from keqa.cli import ask, data, dataset, db, demo, eval, kg, scenes, train
 
     app.add_typer(db.app, name="db")
     app.add_typer(kg.app, name="kg")
     app.add_typer(scenes.app, name="scenes")
     app.add_typer(data.app, name="data")
     app.add_typer(dataset.app, name="dataset")
+    app.add_typer(train.app, name="train")
+    app.add_typer(eval.app, name="eval")
+    app.command("ask")(ask.ask)
     app.command("demo")(demo.demo)
 
 

@@ -29,6 +29,15 @@ LOOKUPS = [
      "                     cube(array[0.3, 0.9, 0], array[0.35, 1.0, 0.05])) AS near"),
 ]
 
+ROOM = "FloorPlan28_v3"   # a kitchen of the test split
+QUESTIONS = [
+    "How many apples are there in the room?",
+    "What objects used to cut food are there in the room?",
+    "Are there more mugs than cups in the room?",
+    "Is there an object that is used to store food near the sink?",
+    "Which things on the countertop are in the room?",
+]
+
 CYPHER = ("MATCH (c:Category)-[:DENOTES]->(:Entity)-[:IsA*1..2]->(:Entity {uri: '/c/en/game_equipment'}) "
           "RETURN DISTINCT c.name")
 
@@ -74,4 +83,27 @@ def demo() -> None:
                                  "sql", theme="ansi_dark", background_color="default", word_wrap=True))
             for (name,) in age.cypher(conn, CYPHER, ["category"]):
                 console.print(f"  {name}")
-    console.print("\nnext: `keqa db psql` to query it yourself; `keqa kg stats`; `keqa --help`")
+        _ask(conn)
+    console.print("\nnext: `keqa ask \"...\" --scene ROOM`; `keqa db psql` to query it yourself; `keqa --help`")
+
+
+def _ask(conn) -> None:
+    """Questions in a real room: the model writes the programs, PostgreSQL answers them."""
+    from keqa.cli.ask import answer_text
+    from keqa.scenes import loader
+    from keqa.synth import executor
+    from keqa.synth.synthesizer import Synthesizer
+
+    if not conn.execute("SELECT 1 FROM keqa.scene_rooms WHERE room_id = %s", (ROOM,)).fetchone():
+        console.print("\nbuilding the rooms of FloorPlan28 from the AI2-THOR data (once) ...")
+        loader.load(conn, floorplans=[28], variants=4, progress=False)
+        conn.commit()
+    synth = Synthesizer.load("pointer")
+    console.print(f"\n[bold]Questions in {ROOM}[/bold] (the model writes the SQL; the room's ground-truth "
+                  "scene graph answers)")
+    for question in QUESTIONS:
+        programs = synth.one(question)
+        answer = executor.run_answer(conn, programs.answer_sql, ROOM)
+        console.print(f"\n  {question}  [bold]{answer_text(conn, answer)}[/bold]", highlight=False)
+        console.print(Syntax(programs.answer_sql + ";", "sql", theme="ansi_dark", background_color="default",
+                             word_wrap=True))

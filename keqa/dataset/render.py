@@ -151,5 +151,11 @@ class Renderer:
             return "yes" if answer else "no"
         if q.qtype == "counting":
             return str(answer)
+        return self.list_text(answer)
+
+    def list_text(self, answer: list[tuple[str, int]]) -> str:
+        """(category, count) pairs as words: "a loaf of bread, a tomato and 2 apples"."""
+        if not answer:
+            return "nothing"
         parts = [self.a(self.noun(c, False)[0]) if n == 1 else f"{n} {self.noun(c, True)[0]}" for c, n in answer]
         return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]

@@ -1,0 +1,92 @@
+"""Benchmark of answering: the model, the answer program on PostgreSQL, and `keqa ask` end to end.
+
+    python bench/bench_synth.py [--questions 1000] [--seed 0] [--json]
+
+On a seeded sample of test questions (both subsets): the shipped model's inference latency per
+question (one question at a time, CPU, as `keqa ask` runs it), the latency of its answer program
+on PostgreSQL through the safe executor (check, read-only role, rolled back), and the wall time
+of `keqa ask` as a user runs it, cold (a new process: Python, torch and the model load) and warm
+(the model loaded, a question answered in-process). Needs the rooms and the dataset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import statistics
+import subprocess
+import sys
+import time
+
+from keqa.db import connect
+from keqa.synth import executor
+from keqa.synth.synthesizer import Synthesizer, check_words
+from keqa.synth.train import load_examples
+
+
+def quantiles(ms: list[float]) -> dict[str, float]:
+    ms = sorted(ms)
+    return {"median_ms": round(statistics.median(ms), 2), "p99_ms": round(ms[int(0.99 * (len(ms) - 1))], 2)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--questions", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    with connect() as conn:
+        examples = load_examples(conn, "test")
+    sample = random.Random(args.seed).sample(examples, min(args.questions, len(examples)))
+    synth = Synthesizer.load("pointer")
+    synth.one(sample[0].question)  # warm-up
+
+    inference, sql, programs = [], [], []
+    for e in sample:
+        t = time.perf_counter()
+        programs.append(synth.one(e.question))
+        inference.append((time.perf_counter() - t) * 1000)
+    right = 0
+    with connect() as conn:
+        for e, p in zip(sample, programs):
+            t = time.perf_counter()
+            answer = executor.run_answer(conn, p.answer_sql, e.room)
+            sql.append((time.perf_counter() - t) * 1000)
+            right += answer == e.answer
+
+    e = sample[0]
+    cold = []
+    for _ in range(3):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "keqa", "ask", e.question, "--scene", e.room], check=True,
+                       capture_output=True)
+        cold.append(time.perf_counter() - t)
+    warm = []
+    with connect() as conn:
+        for e in sample[:100]:
+            t = time.perf_counter()
+            p = synth.one(e.question)
+            check_words(conn, p.answer_sql)
+            executor.run_answer(conn, p.answer_sql, e.room)
+            warm.append((time.perf_counter() - t) * 1000)
+
+    figures = {
+        "questions": len(sample), "answered_right": right,
+        "model_inference": quantiles(inference), "answer_sql": quantiles(sql),
+        "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": quantiles(warm),
+    }
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    print(f"{len(sample)} test questions (seed {args.seed}), {right} answered right on the ground-truth graphs")
+    print(f"model inference per question: median {figures['model_inference']['median_ms']} ms, "
+          f"p99 {figures['model_inference']['p99_ms']} ms (CPU, one question at a time)")
+    print(f"answer SQL through the safe executor: median {figures['answer_sql']['median_ms']} ms, "
+          f"p99 {figures['answer_sql']['p99_ms']} ms")
+    print(f"keqa ask end to end: cold {figures['ask_cold_s']} s (a new process), warm median "
+          f"{figures['ask_warm']['median_ms']} ms, p99 {figures['ask_warm']['p99_ms']} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,74 @@
+"""``keqa eval``: measure the models and the baselines on the dataset."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from pathlib import Path
+
+from keqa.dataset.trees import QUESTION_TYPES
+from keqa.db import connect
+
+app = typer.Typer(help="Measure keqa on the generated dataset.", no_args_is_help=True)
+console = Console()
+
+NAMES = {"pointer": "keqa (pointer, grammar-constrained)", "baseline": "attention LSTM (paper's method)",
+         "priori": "Priori", "blindfold": "Blindfold", "without_kg": "without knowledge graph"}
+
+
+@app.command()
+def synth(
+    subset: str = typer.Option("keqa", "--subset", help="keqa or extension."),
+    split: str = typer.Option("test", "--split", help="test or train."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+) -> None:
+    """Answer accuracy on the ground-truth scene graphs, exact match and execution, by question type."""
+    from keqa.eval.synth import evaluate
+
+    with connect() as conn:
+        report = evaluate(conn, subset, split, progress=not quiet and not as_json)
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    for population, title in (("first_per_room", "first question of each room"), ("all", "all questions")):
+        part = report[population]
+        table = Table(title=f"{subset} {split}, {title} (%)")
+        table.add_column("method")
+        table.add_column("measure")
+        for t in (*QUESTION_TYPES, "all"):
+            table.add_column(t, justify="right")
+        for measure in ("answer_accuracy", "exact_match", "execution"):
+            for method, scores in part[measure].items():
+                table.add_row(NAMES[method], measure.replace("_", " "), *(f"{scores.get(t, 0):.1f}"
+                                                                          for t in (*QUESTION_TYPES, "all")))
+        console.print(table)
+
+
+@app.command()
+def paraphrases(
+    path: Path = typer.Argument(Path("tests/data/paraphrases.jsonl"), help="JSONL of room, canonical, paraphrase, "
+                                "type, answer."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Robustness: the share of hand-written rephrasings answered as their canonical question is."""
+    from keqa.errors import BadInput
+    from keqa.eval.synth import paraphrases as run
+
+    if not path.is_file():
+        raise BadInput(f"no file {path}", hint="the robustness set is tests/data/paraphrases.jsonl in a checkout")
+    with connect() as conn:
+        report = run(conn, path)
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    agree = report["agree"]
+    console.print(f"{report['questions']} rephrased questions answered as their canonical ones: {agree['all']:.1f}% "
+                  + "(" + ", ".join(f"{t} {agree.get(t, 0):.1f}%" for t in QUESTION_TYPES) + ")")
+    for miss in report["misses"]:
+        console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim](canonical: {miss['canonical']})[/dim]",
+                      highlight=False)

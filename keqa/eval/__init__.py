@@ -1,0 +1,1 @@
+"""Evaluation: program synthesis and the baselines on the dataset's questions."""

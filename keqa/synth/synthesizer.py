@@ -1,0 +1,119 @@
+"""Questions to programs with a trained model: what ``keqa ask`` and ``keqa eval`` call.
+
+Our model (``pointer``) gives both programs, compiled from the grammar's actions it decoded; the
+paper's baseline (``baseline``) writes the answer program token by token and has no plan program.
+Either way a program is handed on only after the safe executor's check accepts it. A question the
+model reads with too little confidence, or whose copied words name nothing keqa knows, is refused
+with a reason instead of answered with a guess.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from keqa.errors import BadInput
+from keqa.synth import executor
+from keqa.synth.actions import compile_programs, tokenize
+from keqa.synth.seq2seq import sql_text
+from keqa.synth.train import Checkpoint, batch_words, checkpoint_path, load
+
+MIN_CONFIDENCE = 0.5     # below this at any step, the model's reading is a guess
+MAX_QUESTION_WORDS = 80  # the longest generated question has 77 tokens
+BATCH = 256
+
+
+@dataclass
+class Programs:
+    answer_sql: str
+    plan_sql: str | None
+    confidence: float = 1.0
+
+
+class Synthesizer:
+    def __init__(self, checkpoint: Checkpoint, path: Path | None = None):
+        self.checkpoint = checkpoint
+        self.path = path
+        self.kind = checkpoint.kind
+        torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+
+    @classmethod
+    def load(cls, kind: str = "pointer", path: Path | None = None) -> "Synthesizer":
+        path = path or checkpoint_path(kind)
+        return cls(load(path), path)
+
+    def programs(self, questions: list[str]) -> list[Programs | BadInput]:
+        """Per question its programs, or the error that says why there are none."""
+        out: list[Programs | BadInput] = []
+        for i in range(0, len(questions), BATCH):
+            out.extend(self._batch(questions[i:i + BATCH]))
+        return out
+
+    def one(self, question: str) -> Programs:
+        result = self.programs([question])[0]
+        if isinstance(result, BadInput):
+            raise result
+        return result
+
+    def _batch(self, questions: list[str]) -> list[Programs | BadInput]:
+        results: list[Programs | BadInput | None] = [None] * len(questions)
+        live = []
+        for i, q in enumerate(questions):
+            words = tokenize(q)
+            if not any(w.isalnum() for w in words):
+                results[i] = BadInput("the question has no words", hint='ask e.g. "How many apples are there?"')
+            elif len(words) > MAX_QUESTION_WORDS:
+                results[i] = BadInput(f"the question is too long ({len(words)} words; at most {MAX_QUESTION_WORDS})")
+            else:
+                live.append(i)
+        if not live:
+            return results
+        ck = self.checkpoint
+        words, lengths = batch_words(ck.vocab, [questions[i] for i in live])
+        if self.kind == "pointer":
+            decoded = ck.model.decode(words, lengths)
+            for i, d in zip(live, decoded):
+                results[i] = self._pointer_programs(questions[i], d)
+        else:
+            for i, ids in zip(live, ck.model.decode(words, lengths)):
+                results[i] = self._checked(sql_text([ck.target_vocab.words[t] for t in ids]), None, 1.0)
+        return results
+
+    def _pointer_programs(self, question: str, decoded) -> Programs | BadInput:
+        if decoded is None:
+            return BadInput("keqa could not turn the question into a program (no complete program came out)")
+        if decoded.confidence < MIN_CONFIDENCE:
+            return BadInput("keqa could not turn the question into a program with confidence "
+                            f"({decoded.confidence:.2f} at its least sure step)",
+                            hint="ask it the way the K-EQA questions are asked, e.g. "
+                                 '"How many objects used to cut food are near the sink?"')
+        answer_sql, plan_sql = compile_programs(decoded, tokenize(question))
+        return self._checked(answer_sql, plan_sql, decoded.confidence)
+
+    @staticmethod
+    def _checked(answer_sql: str, plan_sql: str | None, confidence: float) -> Programs | BadInput:
+        try:
+            executor.check(answer_sql)
+            if plan_sql is not None:
+                executor.check(plan_sql)
+        except BadInput as err:
+            return err
+        return Programs(answer_sql, plan_sql, confidence)
+
+
+_NAMED = re.compile(r"keqa\.objects_named\('((?:[^']|'')*)'\)")
+_WITH = re.compile(r"keqa\.objects_with\('[A-Za-z]+', '((?:[^']|'')*)', \d+\)")
+
+
+def check_words(conn, answer_sql: str) -> None:
+    """An unknown word is an error, not an answer of zero: every object the program names must be
+    an object category, every knowledge phrase an entity of the knowledge graph."""
+    for pattern, function, what in ((_NAMED, "word_to_scene_object_category", "no object called"),
+                                    (_WITH, "word_to_knowledge_graph_entity", "nothing in its knowledge graph for")):
+        for phrase in dict.fromkeys(m.replace("''", "'") for m in pattern.findall(answer_sql)):
+            if conn.execute(f"SELECT keqa.{function}(%s)", (phrase,)).fetchone()[0] is None:
+                raise BadInput(f"keqa knows {what} {phrase!r}",
+                               hint="name the objects as AI2-THOR does (keqa kg link PHRASE shows what a phrase links to)")
