@@ -4,7 +4,7 @@
 
 On a seeded sample of test questions (both subsets): the shipped model's inference latency per
 question (one question at a time, CPU, as `keqa ask` runs it), the latency of its answer program
-on PostgreSQL through the safe executor (check, read-only role, rolled back), and the wall time
+on PostgreSQL (alone, and through the safe executor: check, read-only role, rolled back), and the wall time
 of `keqa ask` as a user runs it, cold (a new process: Python, torch and the model load) and warm
 (the model loaded, a question answered in-process). Needs the rooms and the dataset.
 """
@@ -42,7 +42,7 @@ def main() -> None:
     synth = Synthesizer.load("pointer")
     synth.one(sample[0].question)  # warm-up
 
-    inference, sql, programs = [], [], []
+    inference, sql, raw, programs = [], [], [], []
     for e in sample:
         t = time.perf_counter()
         programs.append(synth.one(e.question))
@@ -54,6 +54,12 @@ def main() -> None:
             answer = executor.run_answer(conn, p.answer_sql, e.room)
             sql.append((time.perf_counter() - t) * 1000)
             right += answer == e.answer
+        for e, p in zip(sample, programs):   # the program alone on PostgreSQL, the room set beforehand
+            conn.execute("SELECT set_config('keqa.room', %s, false)", (e.room,))
+            t = time.perf_counter()
+            conn.execute(p.answer_sql).fetchone()
+            raw.append((time.perf_counter() - t) * 1000)
+        conn.rollback()
 
     e = sample[0]
     cold = []
@@ -73,7 +79,8 @@ def main() -> None:
 
     figures = {
         "questions": len(sample), "answered_right": right,
-        "model_inference": quantiles(inference), "answer_sql": quantiles(sql),
+        "model_inference": quantiles(inference), "answer_sql_on_postgres": quantiles(raw),
+        "answer_sql_through_executor": quantiles(sql),
         "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": quantiles(warm),
     }
     if args.json:
@@ -82,8 +89,10 @@ def main() -> None:
     print(f"{len(sample)} test questions (seed {args.seed}), {right} answered right on the ground-truth graphs")
     print(f"model inference per question: median {figures['model_inference']['median_ms']} ms, "
           f"p99 {figures['model_inference']['p99_ms']} ms (CPU, one question at a time)")
-    print(f"answer SQL through the safe executor: median {figures['answer_sql']['median_ms']} ms, "
-          f"p99 {figures['answer_sql']['p99_ms']} ms")
+    print(f"answer SQL on PostgreSQL: median {figures['answer_sql_on_postgres']['median_ms']} ms, "
+          f"p99 {figures['answer_sql_on_postgres']['p99_ms']} ms")
+    print(f"answer SQL through the safe executor (check, read-only role, rollback): median "
+          f"{figures['answer_sql_through_executor']['median_ms']} ms, p99 {figures['answer_sql_through_executor']['p99_ms']} ms")
     print(f"keqa ask end to end: cold {figures['ask_cold_s']} s (a new process), warm median "
           f"{figures['ask_warm']['median_ms']} ms, p99 {figures['ask_warm']['p99_ms']} ms")
 

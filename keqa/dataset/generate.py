@@ -155,10 +155,17 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
         for room_id, trees in batch:
             room: RoomGraph = rooms[room_id]
             conn.execute("SELECT set_config('keqa.room', %s, false)", (room_id,))
-            for k, tree in enumerate(sorted(trees, key=lambda t: ctx.trees[t].key())):
-                q = ctx.trees[tree]
+            # Each question's words are seeded by its rank among the room's trees (by key); the
+            # questions are numbered in a seeded random order, so that the first of each room (what
+            # the paper reports) is of any type, not the alphabetically first.
+            ranked = sorted(trees, key=lambda t: ctx.trees[t].key())
+            order = list(range(len(ranked)))
+            random.Random(f"{ctx.seed}/{ctx.subset}/{room_id}/order").shuffle(order)
+            for k, rank in enumerate(order):
+                q = ctx.trees[ranked[rank]]
                 qid = f"{ctx.subset}-{room_id}-{k:02d}"
-                text, words = renderer.question(q, random.Random(f"{ctx.seed}/{qid}"))
+                words_seed = f"{ctx.seed}/{ctx.subset}-{room_id}-{rank:02d}"
+                text, words = renderer.question(q, random.Random(words_seed))
                 answer = evaluator.answer(q, room)
                 answer_sql = programs.answer_sql(q, words)
                 got = conn.execute(answer_sql).fetchone()[0]

@@ -31,20 +31,24 @@ def sql_tokens(sql: str) -> list[str]:
 
 
 def sql_text(tokens: list[str]) -> str:
-    """The program a token sequence spells (the inverse of ``sql_tokens`` up to spacing)."""
-    out, phrase = [], None
+    """The program a token sequence spells, spaced as keqa writes programs (the inverse of
+    ``sql_tokens``)."""
+    words, phrase = [], None
     for tok in tokens:
         if tok == "<q>":
             phrase = []
         elif tok == "</q>" and phrase is not None:
-            out.append("'" + " ".join(phrase).replace("'", "''") + "'")
+            words.append("'" + " ".join(phrase).replace("'", "''") + "'")
             phrase = None
         elif phrase is not None:
             phrase.append(tok)
         else:
-            out.append(tok)
-    text = " ".join(out)
-    return re.sub(r" ?([(),]) ?", lambda m: m.group(1) + (" " if m.group(1) == "," else ""), text)
+            words.append(tok)
+    out = ""
+    for i, word in enumerate(words):
+        glued = i == 0 or word in ("(", ")", ",") or words[i - 1] == "("
+        out += word if glued else " " + word
+    return out
 
 
 class Seq2Seq(nn.Module):
