@@ -18,13 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import random
-import statistics
 import time
 
 import inflect
 import psycopg
 
 from keqa.db import database_url, fresh_database, migrate
+from latency import summary  # bench/latency.py, beside this script
 from keqa.kg import importer
 
 
@@ -35,12 +35,6 @@ def timed(conn, query: str, args_list) -> list[float]:
         conn.execute(query, args, prepare=True).fetchall()
         out.append((time.perf_counter() - t) * 1000)
     return out
-
-
-def summary(ms: list[float]) -> dict:
-    ordered = sorted(ms)
-    return {"n": len(ms), "median_ms": round(statistics.median(ordered), 3),
-            "p99_ms": round(ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))], 3)}
 
 
 def as_question_says(label: str, rng: random.Random, engine) -> str:

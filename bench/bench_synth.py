@@ -23,11 +23,7 @@ from keqa.db import connect
 from keqa.synth import executor
 from keqa.synth.synthesizer import Synthesizer, check_words
 from keqa.synth.train import load_examples
-
-
-def quantiles(ms: list[float]) -> dict[str, float]:
-    ms = sorted(ms)
-    return {"median_ms": round(statistics.median(ms), 2), "p99_ms": round(ms[int(0.99 * (len(ms) - 1))], 2)}
+from latency import summary  # bench/latency.py, beside this script
 
 
 def main() -> None:
@@ -79,9 +75,9 @@ def main() -> None:
 
     figures = {
         "questions": len(sample), "answered_right": right,
-        "model_inference": quantiles(inference), "answer_sql_on_postgres": quantiles(raw),
-        "answer_sql_through_executor": quantiles(sql),
-        "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": quantiles(warm),
+        "model_inference": summary(inference), "answer_sql_on_postgres": summary(raw),
+        "answer_sql_through_executor": summary(sql),
+        "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": summary(warm),
     }
     if args.json:
         print(json.dumps(figures, indent=2))
