@@ -60,6 +60,14 @@ def db_url(keqa_home) -> str:
     return url
 
 
+def load_rooms(url: str, floorplans: list[int], variants: int) -> None:
+    """Build real rooms of these FloorPlans (variants 0..variants-1) into the database at ``url``."""
+    from keqa.scenes import loader
+
+    with psycopg.connect(url) as c:
+        loader.load(c, floorplans=floorplans, variants=variants, progress=False)
+
+
 @pytest.fixture
 def conn(db_url):
     """A connection whose work is rolled back afterwards."""

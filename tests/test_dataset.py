@@ -9,7 +9,7 @@ import subprocess
 import psycopg
 import pytest
 
-from conftest import KEQA
+from conftest import KEQA, load_rooms
 from keqa.dataset import generate as gen
 from keqa.dataset.balance import ANSWER_CLASSES
 from keqa.dataset.stats import dataset_stats
@@ -22,10 +22,8 @@ VARIANTS = 10
 
 @pytest.fixture(scope="module")
 def rooms(db_url):
-    from keqa.scenes import loader
-
+    load_rooms(db_url, FLOORPLANS, VARIANTS)
     with psycopg.connect(db_url) as conn:
-        loader.load(conn, floorplans=FLOORPLANS, variants=VARIANTS, progress=False)
         ids = [r for (r,) in conn.execute(
             "SELECT room_id FROM keqa.scene_rooms r JOIN keqa.scene_layouts l USING (layout_id) "
             "WHERE l.floorplan = ANY(%s) AND r.variant < %s ORDER BY l.floorplan, r.variant", (FLOORPLANS, VARIANTS))]

@@ -14,6 +14,7 @@ import pytest
 from psycopg import sql as pgsql
 from psycopg.pq import TransactionStatus
 
+from conftest import load_rooms
 from keqa.dataset import programs
 from keqa.dataset.render import Words
 from keqa.dataset.trees import Filter, Group, Knowledge, Question
@@ -244,10 +245,7 @@ def _ids(cases):
 
 @pytest.fixture(scope="module")
 def rooms_url(db_url):
-    from keqa.scenes import loader
-
-    with psycopg.connect(db_url) as conn:
-        loader.load(conn, floorplans=[28], variants=2, progress=False)
+    load_rooms(db_url, [28], 2)
     return db_url
 
 

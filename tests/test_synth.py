@@ -9,7 +9,7 @@ from pathlib import Path
 import psycopg
 import pytest
 
-from conftest import KEQA
+from conftest import KEQA, load_rooms
 from keqa.dataset import programs
 from keqa.dataset.render import Words
 from keqa.dataset.trees import Filter, Group, Knowledge, Question
@@ -23,10 +23,7 @@ PARAPHRASES = Path(__file__).parent / "data" / "paraphrases.jsonl"
 
 @pytest.fixture(scope="module")
 def room(db_url):
-    from keqa.scenes import loader
-
-    with psycopg.connect(db_url) as conn:
-        loader.load(conn, floorplans=[27], variants=1, progress=False)
+    load_rooms(db_url, [27], 1)
     return ROOM
 
 

@@ -69,10 +69,9 @@ def evaluate(conn, subset: str, split: str = "test", progress: bool = True) -> d
         ok_exact, ok_run, ok_answer, no_kg = [], [], [], []
         for e, p in tqdm(list(zip(examples, programs)), desc=f"{subset}: {kind} programs on PostgreSQL",
                          unit=" questions", disable=not progress):
-            if isinstance(p, BadInput):
-                ok_exact.append(False), ok_run.append(False), ok_answer.append(False)
-                if kind == "pointer":
-                    no_kg.append(False)
+            if isinstance(p, BadInput):     # refused: wrong on every count
+                for values in (ok_exact, ok_run, ok_answer) + ((no_kg,) if kind == "pointer" else ()):
+                    values.append(False)
                 continue
             ok_exact.append(p.answer_sql == e.answer_sql)
             ran, value = _answer(conn, p.answer_sql, e.room)
