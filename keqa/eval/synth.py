@@ -14,7 +14,6 @@ paper: the first question of every room, and all of them.
 from __future__ import annotations
 
 import json
-import re
 from collections import Counter, defaultdict
 
 from tqdm import tqdm
@@ -22,16 +21,15 @@ from tqdm import tqdm
 from keqa.dataset.trees import QUESTION_TYPES
 from keqa.errors import BadInput, KeqaError
 from keqa.synth import executor
-from keqa.synth.synthesizer import Synthesizer
+from keqa.synth.synthesizer import KNOWLEDGE_LOOKUP, Synthesizer
 from keqa.synth.train import batch_words, load_examples
 
 PROGRAM_MODELS = ("pointer", "baseline")
-_WITH = re.compile(r"keqa\.objects_with\('[A-Za-z]+', ('(?:[^']|'')*'), \d+\)")
 
 
 def without_knowledge(answer_sql: str) -> str:
     """The program with its knowledge look-ups replaced by the scene graph's category names."""
-    return _WITH.sub(r"keqa.objects_named(\1)", answer_sql)
+    return KNOWLEDGE_LOOKUP.sub(r"keqa.objects_named('\1')", answer_sql)
 
 
 def _answer(conn, sql: str, room: str):

@@ -104,15 +104,17 @@ class Synthesizer:
         return Programs(answer_sql, plan_sql, confidence)
 
 
-_NAMED = re.compile(r"keqa\.objects_named\('((?:[^']|'')*)'\)")
-_WITH = re.compile(r"keqa\.objects_with\('[A-Za-z]+', '((?:[^']|'')*)', \d+\)")
+# The phrases a program quotes: an object category's words, a knowledge look-up's phrase.
+NAMED = re.compile(r"keqa\.objects_named\('((?:[^']|'')*)'\)")
+KNOWLEDGE_LOOKUP = re.compile(r"keqa\.objects_with\('[A-Za-z]+', '((?:[^']|'')*)', \d+\)")
 
 
 def check_words(conn, answer_sql: str) -> None:
     """An unknown word is an error, not an answer of zero: every object the program names must be
     an object category, every knowledge phrase an entity of the knowledge graph."""
-    for pattern, function, what in ((_NAMED, "word_to_scene_object_category", "no object called"),
-                                    (_WITH, "word_to_knowledge_graph_entity", "nothing in its knowledge graph for")):
+    for pattern, function, what in ((NAMED, "word_to_scene_object_category", "no object called"),
+                                    (KNOWLEDGE_LOOKUP, "word_to_knowledge_graph_entity",
+                                     "nothing in its knowledge graph for")):
         for phrase in dict.fromkeys(m.replace("''", "'") for m in pattern.findall(answer_sql)):
             if conn.execute(f"SELECT keqa.{function}(%s)", (phrase,)).fetchone()[0] is None:
                 raise BadInput(f"keqa knows {what} {phrase!r}",
