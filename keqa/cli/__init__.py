@@ -34,6 +34,8 @@ def _register() -> None:
     app.add_typer(dataset.app, name="dataset")
     app.add_typer(train.app, name="train")
     app.add_typer(eval.app, name="eval")
+    from keqa.cli import env
+    app.add_typer(env.app, name="env")
     app.command("ask")(ask.ask)
     app.command("demo")(demo.demo)
 

@@ -74,6 +74,15 @@ class Intrinsics:
         x, y = np.meshgrid(j, i)
         return np.stack([x, y, np.ones_like(x)], axis=-1)
 
+    @cached_property
+    def ray_lengths(self) -> np.ndarray:
+        """(H, W) length of each pixel's ray per metre of depth: distance = depth * this."""
+        return np.linalg.norm(self.pixel_rays, axis=-1)
+
+    @cached_property
+    def ray_lengths_squared(self) -> np.ndarray:
+        return (self.ray_lengths ** 2).astype(np.float32)
+
 
 def camera_position(agent_position, camera_height: float = CAMERA_HEIGHT) -> np.ndarray:
     """The camera's world position for an agent standing at ``agent_position``."""

@@ -1,0 +1,499 @@
+"""keqa's simulator behind the part of ai2thor 5's ``Controller`` API that keqa uses.
+
+    c = Controller(scene="FloorPlan28_v3", width=300, height=300, fieldOfView=90, agentCount=2)
+    e = c.step(action="MoveAhead", agentId=0)
+    e.metadata["lastActionSuccess"], e.frame, e.depth_frame, e.instance_masks
+
+As in ai2thor: an action that cannot be done (a move into furniture, looking past the horizon's
+limits, opening what is not openable or not visible) returns an event with lastActionSuccess
+False and an errorMessage. A call that cannot mean anything (an unknown action, room or
+argument, a Teleport to a pose outside the room or inside furniture, an objectId the room does not
+have) raises BadInput, so a wrong program fails loudly.
+
+What ``visible`` means: the object has a pixel in the agent's current frame whose point lies
+within ``visibilityDistance`` (1.5 m, ai2thor's default) of the camera: in view, not occluded,
+near. Agents are not drawn in each other's frames; they do collide with each other.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from keqa.env import camera
+from keqa.env.navigation import AGENT_RADIUS, Navigation
+from keqa.env.render import Frame, RoomRenderer, category_colour, instance_colours, object_shifts
+from keqa.env.room import Room, has_inside, load_room
+from keqa.errors import BadInput
+
+HORIZON_LIMITS = (-30.0, 60.0)   # ai2thor's standing agent: 30° up to 60° down
+LOOK_STEP = 30.0
+VISIBILITY_DISTANCE = 1.5
+FRAME_CACHE = 32                 # rendered views kept per controller (about 1 MB each at 300x300)
+MOVES = {"MoveAhead": (0, 1), "MoveBack": (0, -1), "MoveRight": (1, 0), "MoveLeft": (-1, 0)}
+ACTIONS = (*MOVES, "RotateLeft", "RotateRight", "LookUp", "LookDown", "Teleport", "TeleportFull",
+           "GetReachablePositions", "OpenObject", "CloseObject", "Done", "Pass")
+# ai2thor Controller arguments that mean nothing here (its Unity build, its other agent modes).
+IGNORED_INIT = {"agentMode", "snapToGrid", "quality", "platform", "headless", "server_class", "local_executable_path",
+                "makeAgentsVisible", "renderNormalsImage", "continuousMode", "x_display", "commit_id",
+                "branch", "start_unity", "host", "port", "gpu_device", "visibilityScheme"}
+
+
+def _xyz(v) -> dict:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+@dataclass
+class Agent:
+    position: np.ndarray    # (x, y, z) as ai2thor reports the agent's position
+    yaw: float
+    horizon: float
+
+    def camera_to_world(self, camera_height: float) -> np.ndarray:
+        return camera.camera_to_world(camera.camera_position(self.position, camera_height), self.yaw, self.horizon)
+
+
+class Event:
+    """One agent's observation after an action, with ai2thor's field names.
+
+    Images are made on first use from one raycast: frame (H, W, 3) uint8 RGB; depth_frame (H, W)
+    float32 metres; instance_segmentation_frame and semantic_segmentation_frame (H, W, 3) uint8;
+    instance_masks {objectId: (H, W) bool} of the objects in view; class_masks {category: mask}.
+    Beyond ai2thor: instance_ids ((H, W) int32 index into object_ids, -1 for none), category_ids
+    (index into categories), camera_intrinsics (camera.Intrinsics) and camera_to_world (4x4).
+    """
+
+    def __init__(self, sim: "Controller", agent_id: int, view: Frame, metadata: dict,
+                 intrinsics: camera.Intrinsics, cam_to_world: np.ndarray):
+        self._sim, self._view = sim, view
+        self.agent_id = agent_id
+        self.metadata = metadata
+        self.camera_intrinsics = intrinsics
+        self.camera_to_world = cam_to_world
+        self.object_ids: tuple[str, ...] = sim._object_ids
+        self.categories: tuple[str, ...] = sim._categories
+        self.object_id_to_color = sim._id_to_colour if sim._instances else {}
+        self.color_to_object_id = sim._colour_to_id if sim._instances else {}
+
+    @property
+    def frame(self) -> np.ndarray:
+        return self._view.rgb
+
+    @property
+    def depth_frame(self) -> np.ndarray | None:
+        return self._view.depth if self._sim._depth else None
+
+    @property
+    def instance_ids(self) -> np.ndarray:
+        return self._view.object_index
+
+    @cached_property
+    def category_ids(self) -> np.ndarray:
+        return np.take(self._sim._object_category, self._view.object_index)   # index -1: the last row, none
+
+    @cached_property
+    def instance_segmentation_frame(self) -> np.ndarray | None:
+        return np.take(self._sim._instance_palette, self._view.object_index, axis=0) if self._sim._instances else None
+
+    @cached_property
+    def semantic_segmentation_frame(self) -> np.ndarray | None:
+        return np.take(self._sim._semantic_palette, self.category_ids, axis=0) if self._sim._semantic else None
+
+    @cached_property
+    def instance_masks(self) -> dict[str, np.ndarray]:
+        if not self._sim._instances:
+            return {}
+        index = self._view.object_index
+        present = np.flatnonzero(np.bincount(index[index >= 0], minlength=len(self.object_ids)))
+        return {self.object_ids[i]: index == i for i in present}
+
+    @cached_property
+    def class_masks(self) -> dict[str, np.ndarray]:
+        if not self._sim._instances:
+            return {}
+        ids = self.category_ids
+        present = np.flatnonzero(np.bincount(ids.ravel(), minlength=len(self.categories) + 1)[:-1])
+        return {self.categories[c]: ids == c for c in present}
+
+    def pixel_categories(self) -> np.ndarray:
+        """(H, W) array of category names ('' where nothing was hit)."""
+        return np.array([*self.categories, ""], dtype=object)[self.category_ids]
+
+
+class MultiAgentEvent:
+    """ai2thor's event of a multi-agent controller: ``events[i]`` is agent i's latest; other
+    attributes are those of the agent that acted."""
+
+    def __init__(self, active_agent_id: int, events: list[Event]):
+        self.active_agent_id = active_agent_id
+        self.events = events
+
+    def __getattr__(self, name):
+        return getattr(self.events[self.active_agent_id], name)
+
+
+class Controller:
+    """ai2thor's ``Controller``, for the rooms in keqa's database (``keqa scenes load``)."""
+
+    def __init__(self, scene: str | None = None, width: int = 300, height: int = 300, fieldOfView: float = 90.0,
+                 gridSize: float = 0.25, agentCount: int = 1, rotateStepDegrees: float = 90.0,
+                 visibilityDistance: float = VISIBILITY_DISTANCE, renderDepthImage: bool = True,
+                 renderInstanceSegmentation: bool = True, renderSemanticSegmentation: bool = True,
+                 lightingSeed: int = 0, cameraHeight: float = camera.CAMERA_HEIGHT,
+                 database_url: str | None = None, **kwargs):
+        unknown = sorted(set(kwargs) - IGNORED_INIT)
+        if unknown:
+            raise BadInput(f"Controller() got unknown arguments: {', '.join(unknown)}")
+        if agentCount < 1:
+            raise BadInput(f"agentCount must be at least 1, got {agentCount}")
+        if gridSize <= 0:
+            raise BadInput(f"gridSize must be positive, got {gridSize}")
+        try:
+            self.intrinsics = camera.Intrinsics(int(width), int(height), float(fieldOfView))
+        except ValueError as err:
+            raise BadInput(str(err)) from None
+        self.grid_size, self.agent_count, self.rotate_step = float(gridSize), int(agentCount), float(rotateStepDegrees)
+        self.visibility_distance, self.camera_height = float(visibilityDistance), float(cameraHeight)
+        self.lighting_seed, self.database_url = lightingSeed, database_url
+        self._depth, self._instances = renderDepthImage, renderInstanceSegmentation
+        self._semantic = renderSemanticSegmentation
+        self.last_event: Event | MultiAgentEvent | None = None
+        self.scene: str | None = None
+        self.reset(scene or "FloorPlan28_v3")
+
+    # ---- lifecycle --------------------------------------------------------------------------
+    def reset(self, scene: str | None = None, **kwargs) -> Event | MultiAgentEvent:
+        """Load a room (or restart this one): objects as the data has them, agents at the start."""
+        for key in ("width", "height", "fieldOfView"):
+            if key in kwargs:
+                raise BadInput(f"reset({key}=...) is not supported; make a new Controller")
+        scene = scene or self.scene
+        if scene != self.scene:
+            self.room: Room = load_room(scene, self.database_url)
+            self.renderer = RoomRenderer(self.room, self.lighting_seed)
+            self.nav = Navigation(self.room, self.grid_size)
+            self._static_tables()
+            self.scene = scene
+        self.open_ids = frozenset(o.object_id for o in self.room.objects if o.openable and o.default_open)
+        self._frames: OrderedDict = OrderedDict()
+        self._reachable = None
+        self.agents = self._start_agents()
+        self._events = [self._observe(i, "Initialize", True, "") for i in range(self.agent_count)]
+        self.last_event = self._wrap(0)
+        return self.last_event
+
+    def stop(self) -> None:
+        """Let go of the room (ai2thor's stop() ends its Unity process)."""
+        self._frames.clear()
+        self.last_event = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    # ---- actions ----------------------------------------------------------------------------
+    def step(self, action: str | dict | None = None, **kwargs) -> Event | MultiAgentEvent:
+        if isinstance(action, dict):
+            kwargs = {**action, **kwargs}
+            action = kwargs.pop("action", None)
+        agent_id = int(kwargs.pop("agentId", 0))
+        if not 0 <= agent_id < self.agent_count:
+            raise BadInput(f"agentId {agent_id} is not an agent of this controller (agentCount={self.agent_count})")
+        if action not in ACTIONS:
+            raise BadInput(f"unknown action {action!r}", hint="actions: " + ", ".join(ACTIONS))
+        handler = getattr(self, "_" + action)
+        result = handler(self.agents[agent_id], agent_id, **kwargs)
+        ok, message, value = (result + (None,))[:3] if isinstance(result, tuple) else (True, "", None)
+        reobserve = range(self.agent_count) if action in ("OpenObject", "CloseObject") and ok else [agent_id]
+        for i in reobserve:
+            self._events[i] = self._observe(i, action, ok if i == agent_id else True, message if i == agent_id else "",
+                                            value if i == agent_id else None)
+        self.last_event = self._wrap(agent_id)
+        return self.last_event
+
+    def _move(self, agent: Agent, agent_id: int, action: str, magnitude: float | None):
+        side, ahead = MOVES[action]
+        step = self.grid_size if magnitude is None else float(magnitude)
+        t = np.radians(agent.yaw)
+        forward, right = np.array([np.sin(t), np.cos(t)]), np.array([np.cos(t), -np.sin(t)])
+        here = agent.position[[0, 2]]
+        there = np.round(here + step * (ahead * forward + side * right), 6)  # no drift off the grid
+        if not self.nav.segment_free(here, there):
+            return False, f"{action} blocked: {self.nav.blocker(there)} is in the way"
+        other = self._agent_in_the_way(there, agent_id)
+        if other is not None:
+            return False, f"{action} blocked: agent {other} is in the way"
+        agent.position = np.array([there[0], agent.position[1], there[1]])
+        return True, ""
+
+    def _MoveAhead(self, agent, agent_id, moveMagnitude=None, **kw):
+        self._no_args("MoveAhead", kw)
+        return self._move(agent, agent_id, "MoveAhead", moveMagnitude)
+
+    def _MoveBack(self, agent, agent_id, moveMagnitude=None, **kw):
+        self._no_args("MoveBack", kw)
+        return self._move(agent, agent_id, "MoveBack", moveMagnitude)
+
+    def _MoveLeft(self, agent, agent_id, moveMagnitude=None, **kw):
+        self._no_args("MoveLeft", kw)
+        return self._move(agent, agent_id, "MoveLeft", moveMagnitude)
+
+    def _MoveRight(self, agent, agent_id, moveMagnitude=None, **kw):
+        self._no_args("MoveRight", kw)
+        return self._move(agent, agent_id, "MoveRight", moveMagnitude)
+
+    def _RotateRight(self, agent, agent_id, degrees=None, **kw):
+        self._no_args("RotateRight", kw)
+        agent.yaw = (agent.yaw + (self.rotate_step if degrees is None else float(degrees))) % 360.0
+        return True, ""
+
+    def _RotateLeft(self, agent, agent_id, degrees=None, **kw):
+        self._no_args("RotateLeft", kw)
+        agent.yaw = (agent.yaw - (self.rotate_step if degrees is None else float(degrees))) % 360.0
+        return True, ""
+
+    def _look(self, agent, action: str, delta: float):
+        horizon = agent.horizon + delta
+        low, high = HORIZON_LIMITS
+        if not low - 1e-6 <= horizon <= high + 1e-6:
+            return False, f"{action} failed: the horizon would be {horizon:g}°, outside {low:g}..{high:g}°"
+        agent.horizon = horizon
+        return True, ""
+
+    def _LookUp(self, agent, agent_id, degrees=LOOK_STEP, **kw):
+        self._no_args("LookUp", kw)
+        return self._look(agent, "LookUp", -float(degrees))
+
+    def _LookDown(self, agent, agent_id, degrees=LOOK_STEP, **kw):
+        self._no_args("LookDown", kw)
+        return self._look(agent, "LookDown", float(degrees))
+
+    def _Teleport(self, agent, agent_id, position=None, rotation=None, horizon=None, x=None, y=None, z=None,
+                  standing=True, forceAction=False, **kw):
+        self._no_args("Teleport", kw)
+        if not standing:
+            raise BadInput("crouching (standing=False) is not simulated")
+        p = dict(position or {})
+        for key, value in (("x", x), ("y", y), ("z", z)):
+            if value is not None:
+                p[key] = value
+        new = agent.position.copy()
+        for k, key in enumerate("xyz"):
+            if key in p:
+                new[k] = float(p[key])
+        yaw = agent.yaw if rotation is None else float(rotation["y"] if isinstance(rotation, dict) else rotation)
+        horizon = agent.horizon if horizon is None else float(horizon)
+        self._check_pose(new, horizon, agent_id)
+        agent.position, agent.yaw, agent.horizon = new, yaw % 360.0, horizon
+        return True, ""
+
+    def _TeleportFull(self, agent, agent_id, x=None, y=None, z=None, rotation=None, horizon=None, **kw):
+        missing = [k for k, v in (("x", x), ("y", y), ("z", z), ("rotation", rotation), ("horizon", horizon))
+                   if v is None]
+        if missing:
+            raise BadInput(f"TeleportFull needs {', '.join(missing)}")
+        return self._Teleport(agent, agent_id, x=x, y=y, z=z, rotation=rotation, horizon=horizon, **kw)
+
+    def _GetReachablePositions(self, agent, agent_id, **kw):
+        self._no_args("GetReachablePositions", kw)
+        y = float(agent.position[1])
+        return True, "", [{"x": float(p[0]), "y": y, "z": float(p[1])} for p in self.reachable_positions()]
+
+    def _openable(self, agent_id: int, action: str, objectId, forceAction: bool):
+        if objectId is None:
+            raise BadInput(f"{action} needs objectId=...")
+        obj = self.room.object(objectId)
+        if obj.structural or obj.object_id not in self._entry_index:
+            raise BadInput(f"{objectId} is part of the room's shell")
+        if not obj.openable:
+            return None, f"{action} failed: {objectId} is not openable"
+        if not forceAction and not self._events[agent_id].metadata["objects"][self._entry_index[objectId]]["visible"]:
+            return None, f"{action} failed: {objectId} is not visible (within {self.visibility_distance:g} m " \
+                         "and in view); pass forceAction=True to act anyway"
+        return obj, ""
+
+    def _OpenObject(self, agent, agent_id, objectId=None, forceAction=False, openness=1.0, **kw):
+        self._no_args("OpenObject", kw)
+        obj, message = self._openable(agent_id, "OpenObject", objectId, forceAction)
+        if obj is None:
+            return False, message
+        self._set_open(obj.object_id, float(openness) > 0)
+        return True, ""
+
+    def _CloseObject(self, agent, agent_id, objectId=None, forceAction=False, **kw):
+        self._no_args("CloseObject", kw)
+        obj, message = self._openable(agent_id, "CloseObject", objectId, forceAction)
+        if obj is None:
+            return False, message
+        self._set_open(obj.object_id, False)
+        return True, ""
+
+    def _Done(self, agent, agent_id, **kw):
+        return True, ""
+
+    _Pass = _Done
+
+    # ---- queries ----------------------------------------------------------------------------
+    def reachable_positions(self) -> np.ndarray:
+        """(m, 2) the (x, z) grid points reachable from the agents' start (ignoring other agents)."""
+        if self._reachable is None:
+            self._reachable = self.nav.reachable(self._start_xz)
+        return self._reachable
+
+    # ---- internals --------------------------------------------------------------------------
+    @staticmethod
+    def _no_args(action: str, kw: dict) -> None:
+        if kw:
+            raise BadInput(f"{action} got unknown arguments: {', '.join(sorted(kw))}")
+
+    def _static_tables(self) -> None:
+        """Per room: the index ↔ id tables, colour palettes, per-object metadata that does not change."""
+        objects = self.room.objects
+        self._object_ids = tuple(o.object_id for o in objects)
+        self._categories = tuple(sorted({o.category for o in objects}))
+        cat_index = {c: k for k, c in enumerate(self._categories)}
+        # the extra last row of every table is "nothing hit" (index -1)
+        self._object_category = np.array([cat_index[o.category] for o in objects] + [len(self._categories)])
+        colours = instance_colours(list(self._object_ids))
+        self._instance_palette = np.array(colours + [(0, 0, 0)], dtype=np.uint8)
+        self._semantic_palette = np.array([category_colour(c) for c in self._categories] + [(0, 0, 0)], dtype=np.uint8)
+        self._id_to_colour = dict(zip(self._object_ids, colours))
+        self._colour_to_id = {c: i for i, c in self._id_to_colour.items()}
+        # ai2thor's objects list: the room's objects, not the walls and ceiling keqa adds
+        self._entries_objects = [i for i, o in enumerate(objects) if o.category not in ("Wall", "Ceiling")]
+        self._entry_index = {objects[i].object_id: k for k, i in enumerate(self._entries_objects)}
+        self._entry_cache: dict[frozenset, list[dict]] = {}
+
+    def _entries(self) -> list[dict]:
+        """The static part of metadata['objects'] in the current open/closed state."""
+        if self.open_ids not in self._entry_cache:
+            shifts = object_shifts(self.room, self.open_ids)
+            children: dict[str, list[str]] = {}
+            for o in self.room.objects:
+                if o.parent_id:
+                    children.setdefault(o.parent_id, []).append(o.object_id)
+            out = []
+            for i in self._entries_objects:
+                o = self.room.objects[i]
+                d = shifts.get(o.object_id, np.zeros(3))
+                box = o.box + d
+                out.append({
+                    "objectId": o.object_id, "objectType": o.category, "name": o.object_id,
+                    "position": _xyz(o.position + d), "rotation": _xyz(o.rotation),
+                    "axisAlignedBoundingBox": {"cornerPoints": _aabb_corners(box).tolist(),
+                                               "center": _xyz(box.mean(axis=0)), "size": _xyz(box[1] - box[0])},
+                    "objectOrientedBoundingBox": None if o.corners is None else
+                    {"cornerPoints": (o.corners + d).tolist()},
+                    "openable": o.openable, "isOpen": o.object_id in self.open_ids,
+                    "openness": 1.0 if o.object_id in self.open_ids else 0.0,
+                    "pickupable": o.pickupable, "receptacle": o.object_id in children or has_inside(o),
+                    "parentReceptacles": [o.parent_id] if o.parent_id else None,
+                    "receptacleObjectIds": children.get(o.object_id),
+                    "_centre": box.mean(axis=0), "_index": i,
+                })
+            self._entry_cache[self.open_ids] = out
+        return self._entry_cache[self.open_ids]
+
+    def _set_open(self, object_id: str, is_open: bool) -> None:
+        self.open_ids = self.open_ids | {object_id} if is_open else self.open_ids - {object_id}
+
+    def _start_agents(self) -> list[Agent]:
+        room = self.room
+        y = float(room.agent_position[1]) if room.agent_position is not None else room.floor_y + 0.9
+        wanted = room.agent_position[[0, 2]] if room.agent_position is not None else room.extent.mean(axis=0)
+        self._start_xz = self.nav.start(wanted)
+        yaw = round((room.agent_yaw or 0.0) / 90.0) * 90.0 % 360.0
+        agents = [Agent(np.array([self._start_xz[0], y, self._start_xz[1]]), yaw, 0.0)]
+        # Other agents: the reachable points nearest the start that keep clear of the agents placed.
+        candidates = self.reachable_positions()
+        order = np.argsort(np.linalg.norm(candidates - self._start_xz, axis=1), kind="stable")
+        for _ in range(1, self.agent_count):
+            for k in order:
+                p = candidates[k]
+                if all(np.linalg.norm(p - a.position[[0, 2]]) >= 2 * self.grid_size for a in agents):
+                    agents.append(Agent(np.array([p[0], y, p[1]]), yaw, 0.0))
+                    break
+            else:
+                raise BadInput(f"room {room.room_id} has no room for {self.agent_count} agents")
+        return agents
+
+    def _agent_in_the_way(self, xz, agent_id: int) -> int | None:
+        for i, other in enumerate(self.agents):
+            if i != agent_id and np.linalg.norm(other.position[[0, 2]] - xz) < 2 * AGENT_RADIUS:
+                return i
+        return None
+
+    def _check_pose(self, position: np.ndarray, horizon: float, agent_id: int) -> None:
+        xz = position[[0, 2]]
+        low, high = HORIZON_LIMITS
+        if not low <= horizon <= high:
+            raise BadInput(f"horizon {horizon:g}° is outside {low:g}..{high:g}° (negative looks up)")
+        where = f"({xz[0]:.2f}, {xz[1]:.2f})"
+        if not self.nav.inside(xz):
+            (x0, z0), (x1, z1) = self.room.extent
+            raise BadInput(f"position {where} is outside room {self.room.room_id} "
+                           f"(x {x0:.2f}..{x1:.2f}, z {z0:.2f}..{z1:.2f})")
+        if not self.nav.free(xz):
+            raise BadInput(f"position {where} is not free: {self.nav.blocker(xz)} is within "
+                           f"{self.nav.radius:g} m of it",
+                           hint="GetReachablePositions lists where an agent can stand")
+        other = self._agent_in_the_way(xz, agent_id)
+        if other is not None:
+            raise BadInput(f"position {where} is taken by agent {other}")
+
+    def _render(self, agent: Agent) -> tuple[Frame, np.ndarray]:
+        c2w = agent.camera_to_world(self.camera_height)
+        key = (tuple(np.round(c2w[:3].ravel(), 6)), self.open_ids)
+        view = self._frames.get(key)
+        if view is None:
+            view = self.renderer.render(self.intrinsics, c2w, self.open_ids)
+            self._frames[key] = view
+            if len(self._frames) > FRAME_CACHE:
+                self._frames.popitem(last=False)
+        else:
+            self._frames.move_to_end(key)
+        return view, c2w
+
+    def _observe(self, agent_id: int, action: str, ok: bool, message: str, value=None) -> Event:
+        agent = self.agents[agent_id]
+        view, c2w = self._render(agent)
+        index = view.object_index
+        n = len(self.room.objects)
+        near = view.depth * self.intrinsics.ray_lengths <= self.visibility_distance
+        visible = np.bincount(index[near & (index >= 0)], minlength=n) > 0
+        cam = c2w[:3, 3]
+        objects = []
+        for e in self._entries():
+            e = dict(e)
+            centre, i = e.pop("_centre"), e.pop("_index")
+            e["visible"] = bool(visible[i])
+            e["distance"] = float(np.linalg.norm(centre - cam))
+            objects.append(e)
+        metadata = {
+            "agent": {"position": _xyz(agent.position), "rotation": _xyz([0.0, agent.yaw, 0.0]),
+                      "cameraHorizon": float(agent.horizon), "isStanding": True},
+            "agentId": agent_id,
+            "cameraPosition": _xyz(cam),
+            "fov": self.intrinsics.fov_deg,
+            "screenWidth": self.intrinsics.width, "screenHeight": self.intrinsics.height,
+            "sceneName": self.scene,
+            "objects": objects,
+            "lastAction": action, "lastActionSuccess": bool(ok), "errorMessage": message,
+            "actionReturn": value,
+        }
+        return Event(self, agent_id, view, metadata, self.intrinsics, c2w)
+
+    def _wrap(self, agent_id: int) -> Event | MultiAgentEvent:
+        return self._events[0] if self.agent_count == 1 else MultiAgentEvent(agent_id, list(self._events))
+
+
+def _aabb_corners(box: np.ndarray) -> np.ndarray:
+    """ai2thor's eight cornerPoints of an axis-aligned box (top face first)."""
+    (x0, y0, z0), (x1, y1, z1) = box
+    return np.array([[x1, y1, z1], [x1, y1, z0], [x0, y1, z0], [x0, y1, z1],
+                     [x1, y0, z1], [x1, y0, z0], [x0, y0, z0], [x0, y0, z1]])
