@@ -25,7 +25,7 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    from keqa.cli import ask, data, dataset, db, demo, eval, kg, scenes, train
+    from keqa.cli import ask, data, dataset, db, demo, eval, kg, memory, scenes, train
 
     app.add_typer(db.app, name="db")
     app.add_typer(kg.app, name="kg")
@@ -34,6 +34,8 @@ def _register() -> None:
     app.add_typer(dataset.app, name="dataset")
     app.add_typer(train.app, name="train")
     app.add_typer(eval.app, name="eval")
+    app.add_typer(memory.app, name="memory")
+    app.command("scan")(memory.scan)
     from keqa.cli import env
     app.add_typer(env.app, name="env")
     app.command("ask")(ask.ask)

@@ -49,10 +49,13 @@ PARENTS = f"""
      ORDER BY a.room_id, a.object_id, keqa.box_volume(b.box), b.object_id"""
 
 # Each predicate runs only where its cheap necessary condition holds (nested CASEs keep that order).
-RELATIONS = f"""
-    INSERT INTO keqa.scene_relations (room_id, subject_id, relation, object_id)
-    WITH o AS MATERIALIZED ({_OBJECTS.format(table="keqa.scene_objects")} AND NOT c.structural)
-    SELECT a.room_id, a.object_id, r.relation, b.object_id
+# One query for both graphs: the ground truth's objects, and a memory run's perceived objects
+# (keqa.memory.objects), whose relations must come from the very same predicates.
+def _relations(table: str, into: str, run: str = "") -> str:
+    return f"""
+    INSERT INTO {into}
+    WITH o AS MATERIALIZED ({_OBJECTS.format(table=table)} AND NOT c.structural)
+    SELECT a.room_id, {run}a.object_id, r.relation, b.object_id
       FROM o a JOIN o b ON {_CLOSE}
      CROSS JOIN LATERAL (VALUES
            (CASE WHEN b.kind IS NOT NULL AND {_ON}
@@ -66,6 +69,12 @@ RELATIONS = f"""
      WHERE r.relation IS NOT NULL"""
 
 
+RELATIONS = _relations("keqa.scene_objects", "keqa.scene_relations (room_id, subject_id, relation, object_id)")
+PERCEIVED_RELATIONS = _relations(
+    "(SELECT * FROM keqa.perceived_objects WHERE run_id = %(run)s)",
+    "keqa.perceived_relations (room_id, run_id, subject_id, relation, object_id)", "%(run)s::bigint, ")
+
+
 def compute_parents(conn, rooms: list[str]) -> None:
     """Fill staged_parents for the staged objects of ``rooms``."""
     conn.execute(PARENTS, {"rooms": rooms, "cut": THRESHOLD})
@@ -75,6 +84,12 @@ def compute(conn, rooms: list[str]) -> int:
     """Replace the relations of ``rooms`` with those their objects' boxes imply; the number written."""
     conn.execute("DELETE FROM keqa.scene_relations WHERE room_id = ANY(%s)", (rooms,))
     return conn.execute(RELATIONS, {"rooms": rooms, "cut": THRESHOLD}).rowcount
+
+
+def compute_perceived(conn, room: str, run: int) -> int:
+    """Replace the perceived relations of memory run ``run`` with those its objects' boxes imply."""
+    conn.execute("DELETE FROM keqa.perceived_relations WHERE room_id = %s AND run_id = %s", (room, run))
+    return conn.execute(PERCEIVED_RELATIONS, {"rooms": [room], "run": run, "cut": THRESHOLD}).rowcount
 
 
 def parent_agreement(conn, rooms: list[str] | None = None) -> dict[str, dict]:

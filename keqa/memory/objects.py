@@ -1,0 +1,88 @@
+"""Perceived objects from a run's voxels, and their relations.
+
+A voxel is occupied when at least ``store.OCCUPANCY`` of its observations hit a surface in it; it
+belongs to every category that has at least ``MIN_SHARE`` of its accumulated score (a 5 cm voxel
+often holds two objects: a phone and the table it lies on, a knob and the stove's front). Occupied voxels of one category connect when
+within ``LINK`` voxels of each other along every axis (1, the default, is the 26-neighbourhood: a
+shared face, edge or corner; 2 also bridges a one-voxel gap, which mends surfaces seen at grazing
+angles but merges neighbours such as a row of vases, and measured worse); each connected component of at least
+``min_voxels`` voxels is an object ``Category|pN`` (N numbered from 1 per category, in the order of
+the component's lowest voxel key, so the same memory gives the same ids). Its box is the extent of
+the surface points seen in its voxels (migration 0009 explains why not the voxel bounds; a voxel
+written before that step contributes its bounds), its score the mean share of its voxels' scores
+that its category has, and its voxel count the component's size.
+
+Relations: keqa.scenes.relations.compute_perceived, the ground truth's query and predicates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from keqa.memory.store import OCCUPANCY, Run
+from keqa.scenes import relations
+
+MIN_SHARE = 0.2
+MIN_VOXELS = 1
+LINK = 1     # voxels: Chebyshev distance within which voxels of a category connect (1: 26-neighbourhood)
+
+_LABELLED = """
+    SELECT * FROM (
+    SELECT l.i, l.j, l.k, l.category, l.score / sum(l.score) OVER (PARTITION BY l.i, l.j, l.k) AS share,
+           coalesce(l.x0, l.i * %(v)s), coalesce(l.y0, l.j * %(v)s), coalesce(l.z0, l.k * %(v)s),
+           coalesce(l.x1, (l.i + 1) * %(v)s), coalesce(l.y1, (l.j + 1) * %(v)s), coalesce(l.z1, (l.k + 1) * %(v)s)
+      FROM keqa.memory_voxel_labels l
+      JOIN keqa.memory_voxels v USING (room_id, run_id, i, j, k)
+     WHERE l.room_id = %(room)s AND l.run_id = %(run)s AND v.occupied > 0 AND v.occupied >= %(occ)s * v.seen
+    ) s WHERE share >= %(share)s ORDER BY i, j, k, category"""
+
+
+def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK) -> list[dict]:
+    """Objects from (i, j, k, category, share, x0, y0, z0, x1, y1, z1) rows of labelled voxels."""
+    by_category: dict[str, list[tuple]] = {}
+    for row in rows:
+        by_category.setdefault(row[3], []).append(row)
+    objects = []
+    for category in sorted(by_category):
+        group = by_category[category]
+        keys = np.array([r[:3] for r in group], dtype=np.int64)
+        share = np.array([r[4] for r in group], dtype=float)
+        lo = np.array([r[5:8] for r in group], dtype=float)
+        hi = np.array([r[8:11] for r in group], dtype=float)
+        pairs = cKDTree(keys).query_pairs(r=link, p=np.inf, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(keys), len(keys)))
+        n, component = connected_components(graph, directed=False)
+        found = []
+        order = np.argsort(component, kind="stable")
+        for members in np.split(order, np.flatnonzero(np.diff(component[order])) + 1):
+            if len(members) < min_voxels:
+                continue
+            first = min(map(tuple, keys[members].tolist()))   # components are disjoint: no ties
+            found.append((first, members))
+        for number, (_, members) in enumerate(sorted(found, key=lambda f: f[0]), start=1):
+            objects.append({"object_id": f"{category}|p{number}", "category": category,
+                            "lo": lo[members].min(axis=0), "hi": hi[members].max(axis=0),
+                            "score": float(share[members].mean()), "voxel_count": int(len(members))})
+    return objects
+
+
+def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int = MIN_VOXELS, link: int = LINK,
+          min_share: float = MIN_SHARE) -> dict:
+    """Replace the run's perceived objects and relations with those its voxels give now."""
+    rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel, "occ": occupancy,
+                                    "share": min_share}).fetchall()
+    objects = cluster(rows, min_voxels, link)
+    with conn.transaction():
+        conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",
+                     (run.room_id, run.run_id))   # their relations go with them (ON DELETE CASCADE)
+        with conn.cursor() as cur:
+            cur.executemany(
+                "INSERT INTO keqa.perceived_objects (room_id, run_id, object_id, category, box, score, voxel_count) "
+                "VALUES (%s, %s, %s, %s, cube(%s::float8[], %s::float8[]), %s, %s)",
+                [(run.room_id, run.run_id, o["object_id"], o["category"], o["lo"].tolist(), o["hi"].tolist(),
+                  o["score"], o["voxel_count"]) for o in objects])
+        n_relations = relations.compute_perceived(conn, run.room_id, run.run_id)
+    return {"objects": len(objects), "relations": n_relations}

@@ -1,0 +1,175 @@
+"""A full scan of a room: the simulator driven through a fixed, deterministic plan, every frame
+fused into the run's memory, then objects and relations built.
+
+The plan: of the reachable positions (GetReachablePositions), a coarser subset that covers the
+room: on a grid of ``spacing`` metres, for each cell the reachable position nearest its centre
+(ties by coordinates). At each such viewpoint the agent looks around: yaws 0, 90, 180, 270 at
+horizons 0, 30 and 60 (12 frames). Then each openable receptacle within ``REACH`` of the
+viewpoint and not looked into yet is opened, looked at (facing it, at the horizon of its centre
+and at 60 degrees down), and closed again. Drawers are not opened: the simulator slides a drawer
+out with what it holds, so its contents would be fused 0.8 of a drawer's depth away from where
+the scene graph has them (closed); what drawers hold is left unseen (see the README's figures).
+
+Resuming: the plan depends only on the room, so it is rebuilt identically; the run's stored steps
+say how many of its frames are fused, and the scan goes on with the next one (opening first what
+that frame needs open). The memory after a resume is the memory of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from keqa.errors import KeqaError
+from keqa.memory import objects, store
+from keqa.perception import make_perception
+from keqa.perception.fusion import DEFAULT_FREE_STRIDE, DEFAULT_VOXEL, Pose, check_voxel, frame_voxels
+
+SPACING = 1.0
+YAWS = (0.0, 90.0, 180.0, 270.0)
+HORIZONS = (0.0, 30.0, 60.0)
+REACH = 1.5            # metres from the agent, as ai2thor's default interaction distance
+NOT_OPENED = ("Drawer",)
+WIDTH = HEIGHT = 300
+FOV = 90.0
+
+
+@dataclass(frozen=True)
+class Shot:
+    """One frame of the plan: where to stand and look, and what must be open."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+    horizon: float
+    open: str | None = None
+
+
+def _xyz(d: dict) -> np.ndarray:
+    return np.array([d["x"], d["y"], d["z"]], dtype=float)
+
+
+def viewpoints(positions: list[dict], spacing: float = SPACING) -> list[dict]:
+    """Of each ``spacing`` cell, the reachable position nearest its centre."""
+    best: dict[tuple[int, int], tuple] = {}
+    for p in positions:
+        cell = (math.floor(p["x"] / spacing), math.floor(p["z"] / spacing))
+        cx, cz = (cell[0] + 0.5) * spacing, (cell[1] + 0.5) * spacing
+        key = ((p["x"] - cx) ** 2 + (p["z"] - cz) ** 2, p["x"], p["z"])
+        if cell not in best or key < best[cell][0]:
+            best[cell] = (key, p)
+    return [best[c][1] for c in sorted(best)]
+
+
+def _facing(agent: np.ndarray, camera_y: float, target: np.ndarray) -> tuple[float, float]:
+    dx, dz = target[0] - agent[0], target[2] - agent[2]
+    yaw = math.degrees(math.atan2(dx, dz)) % 360.0
+    horizon = math.degrees(math.atan2(camera_y - target[1], math.hypot(dx, dz)))
+    return round(yaw, 1), float(np.clip(round(horizon), -30.0, 60.0))
+
+
+def plan(controller, spacing: float = SPACING) -> list[Shot]:
+    event = controller.step(action="GetReachablePositions")
+    if not event.metadata.get("lastActionSuccess", True):
+        raise KeqaError(f"the simulator found no reachable positions: {event.metadata.get('errorMessage')}")
+    shots: list[Shot] = []
+    looked_into: set[str] = set()
+    for p in viewpoints(event.metadata["actionReturn"], spacing):
+        for yaw in YAWS:
+            for horizon in HORIZONS:
+                shots.append(Shot(p["x"], p["y"], p["z"], yaw, horizon))
+        here = controller.step(action="Teleport", position=p, rotation={"x": 0, "y": 0, "z": 0}, horizon=0)
+        camera_y = here.metadata.get("cameraPosition", {}).get("y", p["y"])
+        agent = _xyz(p)
+        for o in sorted(here.metadata["objects"], key=lambda o: o["objectId"]):
+            if (not o.get("openable") or not o.get("receptacle") or o.get("isOpen")
+                    or o["objectType"] in NOT_OPENED or o["objectId"] in looked_into):
+                continue
+            target = _xyz(o["position"])
+            if math.hypot(target[0] - agent[0], target[2] - agent[2]) > REACH:
+                continue
+            looked_into.add(o["objectId"])
+            yaw, horizon = _facing(agent, camera_y, target)
+            for h in dict.fromkeys((horizon, 60.0)):
+                shots.append(Shot(p["x"], p["y"], p["z"], yaw, h, open=o["objectId"]))
+    return shots
+
+
+def _shoot(controller, shot: Shot, is_open: str | None):
+    """Bring the simulator to the shot (closing and opening what it needs) and take the frame."""
+    if is_open != shot.open:
+        if is_open is not None:
+            controller.step(action="CloseObject", objectId=is_open, forceAction=True)
+        if shot.open is not None:
+            controller.step(action="OpenObject", objectId=shot.open, forceAction=True)
+    event = controller.step(action="Teleport", position={"x": shot.x, "y": shot.y, "z": shot.z},
+                            rotation={"x": 0, "y": shot.yaw, "z": 0}, horizon=shot.horizon)
+    if not event.metadata.get("lastActionSuccess", True):
+        raise KeqaError(f"the simulator refused to go to {shot}: {event.metadata.get('errorMessage')}")
+    return event
+
+
+def scan(conn, room: str | None = None, perception: str = "gt", voxel: float = DEFAULT_VOXEL,
+         resume: int | None = None, max_steps: int | None = None, spacing: float = SPACING,
+         progress=None, before_commit=None) -> tuple[store.Run, dict]:
+    """Scan ``room`` into a new run (or continue run ``resume``); the run and what was built.
+
+    ``max_steps`` stops once the run holds that many frames (status 'interrupted', resumable).
+    ``progress(done, total)`` is called after each frame; ``before_commit`` see store.write_frame.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from keqa.env import make_controller
+
+    # BLAS threads only contend on the small (N, 3) x (3, 3) products of back-projection (40 ms
+    # with 2 threads on a busy 2-core machine, under 1 ms with one).
+    threadpool_limits(1, user_api="blas")
+
+    if resume is not None:
+        run = store.get_run(conn, resume)
+        if room is not None and room != run.room_id:
+            raise KeqaError(f"run {run.run_id} is a scan of {run.room_id}, not of {room}")
+        if run.status == "done":
+            raise KeqaError(f"run {run.run_id} is finished already", hint="keqa memory show " + str(run.run_id))
+        settings = run.settings
+    else:
+        if room is None:
+            raise KeqaError("a scan needs --scene ROOM, or --resume RUN")
+        settings = {"kind": "full_scan", "perception": {"mode": perception}, "voxel": check_voxel(voxel),
+                    "free_stride": DEFAULT_FREE_STRIDE, "spacing": spacing, "width": WIDTH, "height": HEIGHT,
+                    "fov": FOV}
+    sense = make_perception(settings["perception"]["mode"])
+    controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
+                                 fieldOfView=settings["fov"])
+    try:
+        shots = plan(controller, settings["spacing"])
+        if resume is None:
+            run = store.create_run(conn, room, settings)
+        else:
+            store.set_status(conn, run, "running")
+        stop = len(shots) if max_steps is None else min(len(shots), max_steps)
+        is_open = None
+        try:
+            for step in range(run.steps, stop):
+                shot = shots[step]
+                event = _shoot(controller, shot, is_open)
+                is_open = shot.open
+                fv = frame_voxels(event, sense.perceive(event), settings["voxel"], settings["free_stride"])
+                store.write_frame(conn, run, step, Pose.of(event), fv, before_commit=before_commit)
+                if progress is not None:
+                    progress(step + 1, len(shots))
+        except BaseException:
+            conn.rollback()
+            store.set_status(conn, run, "interrupted")
+            raise
+        if run.steps < len(shots):
+            store.set_status(conn, run, "interrupted")
+            return run, {"steps": run.steps, "total": len(shots)}
+        built = objects.build(conn, run)
+        store.set_status(conn, run, "done")
+        return run, built | {"steps": run.steps, "total": len(shots)}
+    finally:
+        controller.stop()

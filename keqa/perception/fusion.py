@@ -1,0 +1,140 @@
+"""Back-projection of one labelled frame into voxel observations, aggregated in numpy.
+
+A frame's contribution to memory, per voxel it touches (each counted once per frame):
+- ``seen`` +1 for every voxel a sampled ray passes through (free space) or ends in;
+- ``occupied`` +1 for every voxel a depth pixel ends in (a surface point);
+- per (voxel, category) of labelled pixels: ``observations`` +1, ``score`` + the mean pixel score,
+  and the extent (min/max x, y, z) of those pixels' points, which boxes are made from.
+
+Free space is sampled, not traced exactly: every ``free_stride``-th pixel in both directions casts
+a ray, sampled every voxel length from the camera up to one voxel short of the surface it hits
+(so a surface's own voxel is never called free). At the 5 cm default and stride 12 that is 625
+rays a 300x300 frame: near the camera they overlap and cover most voxels; 3 m away they are
+~25 cm apart, which the many frames of a scan fill in, and enough for a planner's "has this region
+been seen". (Free-space rows are most of a frame's upserts: a finer stride costs write time.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from keqa.env.camera import DEFAULT_FOV, Intrinsics, back_project, camera_position, camera_to_world
+from keqa.errors import BadInput
+from keqa.perception.base import Percept
+
+DEFAULT_VOXEL = 0.05
+DEFAULT_FREE_STRIDE = 12
+MAX_RANGE = 10.0           # metres: depth beyond this (or none) is no surface
+# Voxel keys pack into one int64: 21 bits per axis, offset so negative indices stay positive.
+_BITS, _OFFSET = 21, 1 << 20
+
+
+def check_voxel(voxel: float) -> float:
+    if not (0.005 <= voxel <= 0.5):
+        raise BadInput(f"voxel size {voxel} m is out of range", hint="give a size between 0.005 and 0.5 m")
+    return float(voxel)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Where a frame was taken: the agent's position (x, y, z), yaw and horizon (degrees)."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+    horizon: float
+
+    @classmethod
+    def of(cls, event) -> Pose:
+        agent = event.metadata["agent"]
+        p = agent["position"]
+        return cls(float(p["x"]), float(p["y"]), float(p["z"]), float(agent["rotation"]["y"]),
+                   float(agent["cameraHorizon"]))
+
+    def camera_to_world(self, event) -> np.ndarray:
+        cam = event.metadata.get("cameraPosition")
+        origin = ([cam["x"], cam["y"], cam["z"]] if cam else camera_position([self.x, self.y, self.z]))
+        return camera_to_world(origin, self.yaw, self.horizon)
+
+
+@dataclass
+class FrameVoxels:
+    """One frame's voxel observations, unique keys, ready for one batched upsert each."""
+
+    keys: np.ndarray          # (N, 3) int32: every voxel touched
+    occupied: np.ndarray      # (N,) int32: 1 where a surface point fell in it
+    label_keys: np.ndarray    # (M, 3) int32
+    label_category: np.ndarray  # (M,) int16: index into perception.categories()
+    label_score: np.ndarray   # (M,) float32: mean pixel score
+    label_lo: np.ndarray      # (M, 3) float32: the points' extent in the voxel
+    label_hi: np.ndarray
+
+
+def _pack(keys: np.ndarray) -> np.ndarray:
+    k = keys.astype(np.int64) + _OFFSET
+    return (k[:, 0] << (2 * _BITS)) | (k[:, 1] << _BITS) | k[:, 2]
+
+
+def _unpack(packed: np.ndarray) -> np.ndarray:
+    mask = (1 << _BITS) - 1
+    return (np.stack([packed >> (2 * _BITS), (packed >> _BITS) & mask, packed & mask], axis=1)
+            - _OFFSET).astype(np.int32)
+
+
+@lru_cache(maxsize=8)
+def _intrinsics(width: int, height: int, fov: float) -> Intrinsics:
+    return Intrinsics(width, height, fov)    # cached: its pixel rays are computed once
+
+
+def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
+                 free_stride: int = DEFAULT_FREE_STRIDE) -> FrameVoxels:
+    depth = np.asarray(event.depth_frame, dtype=np.float64)
+    h, w = depth.shape
+    intr = _intrinsics(w, h, float(event.metadata.get("fov", DEFAULT_FOV)))
+    c2w = Pose.of(event).camera_to_world(event)
+    surface = np.isfinite(depth) & (depth > 0) & (depth < MAX_RANGE)
+
+    points = back_project(depth, intr, c2w, mask=surface)        # row-major over `surface`
+    hit = _pack(np.floor(points / voxel).astype(np.int64))
+
+    # Free space along sampled rays, stopping a voxel short of the surface.
+    sub = np.zeros_like(surface)
+    sub[free_stride // 2::free_stride, free_stride // 2::free_stride] = True
+    ends = points[sub[surface]]
+    origin = c2w[:3, 3]
+    span = ends - origin
+    length = np.linalg.norm(span, axis=1)
+    steps = np.arange(1, int(np.ceil(length.max(initial=0) / voxel)) + 1) * voxel
+    along = steps[None, :] < (length - voxel)[:, None]
+    ray, step = np.nonzero(along)
+    free_points = origin + span[ray] * (steps[step] / length[ray])[:, None]
+    free = _pack(np.floor(free_points / voxel).astype(np.int64))
+
+    hit_u = np.unique(hit)
+    all_u = np.union1d(hit_u, free)
+    occupied = np.isin(all_u, hit_u, assume_unique=True).astype(np.int32)
+
+    # Labelled points: one row per (voxel, category), with mean score and extent.
+    labels = percept.labels[surface]
+    scores = percept.scores[surface]
+    keep = labels >= 0
+    lp, lc, ls = points[keep], labels[keep].astype(np.int64), scores[keep]
+    voxel_index = np.searchsorted(hit_u, hit[keep])       # small ints, so (voxel, category) packs
+    pair_u, inverse = np.unique(voxel_index * 4096 + lc, return_inverse=True)
+    inverse = inverse.ravel()
+    n = len(pair_u)
+    count = np.bincount(inverse, minlength=n)
+    score = np.bincount(inverse, weights=ls, minlength=n) / np.maximum(count, 1)
+    order = np.argsort(inverse, kind="stable")
+    starts = np.searchsorted(inverse[order], np.arange(n))
+    sorted_points = lp[order]
+    lo = np.minimum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
+    hi = np.maximum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
+    uk, uc = hit_u[pair_u // 4096], pair_u % 4096
+    return FrameVoxels(keys=_unpack(all_u), occupied=occupied, label_keys=_unpack(uk),
+                       label_category=uc.astype(np.int16), label_score=score.astype(np.float32),
+                       label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32))

@@ -1,0 +1,3 @@
+ALTER TABLE keqa.memory_voxel_labels
+    DROP COLUMN x0, DROP COLUMN y0, DROP COLUMN z0, DROP COLUMN x1, DROP COLUMN y1, DROP COLUMN z1;
+DROP TABLE keqa.memory_steps;
