@@ -48,7 +48,8 @@ class Navigation:
         return bool(self.clearance(np.asarray(xz, dtype=float))[0] >= self.radius - 1e-9)
 
     def blocker(self, xz) -> str:
-        """What stands nearest to a point: an obstacle's id or 'a wall' (for error messages)."""
+        """What keeps the agent from a point, for error messages: the largest obstacle within its
+        radius (the table, not the cup on it), else the nearest, or 'a wall'."""
         xz = np.asarray(xz, dtype=float)
         (x0, z0), (x1, z1) = self.room.extent
         wall = min(xz[0] - x0, x1 - xz[0], xz[1] - z0, z1 - xz[1])
@@ -56,6 +57,10 @@ class Navigation:
             return "a wall"
         outside = np.maximum(np.maximum(self.footprints[:, 0] - xz, xz - self.footprints[:, 1]), 0.0)
         dist = np.linalg.norm(outside, axis=-1)
+        close = np.flatnonzero(dist < self.radius)
+        if len(close):
+            area = np.prod(self.footprints[close, 1] - self.footprints[close, 0], axis=1)
+            return self.obstacles[close[int(np.argmax(area))]]
         k = int(np.argmin(dist))
         return "a wall" if wall < dist[k] else self.obstacles[k]
 

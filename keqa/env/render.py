@@ -3,11 +3,13 @@
 Every object is one geometry of the scene, so a ray's geometry id is the object it hit. The
 scene is built once per room and state of its openable receptacles, and cached.
 
-Openable receptacles (Fridge, Cabinet, Drawer, Microwave, Box ...) as AI2-THOR has them: closed,
-a solid box that hides what is inside; open, a hollow shell (five faces of the box, zero-thickness
-walls) whose open face is the one toward the room's centre (the door side of furniture standing
-against a wall). A drawer, open, slides out of its cabinet by most of its depth, with what it
-holds, and its open face is the top. Doors are not drawn swung open.
+Objects are their boxes. Openable receptacles (Fridge, Cabinet, Drawer, Microwave, Box ...) as
+AI2-THOR has them: closed, a solid box that hides what is inside; open, a hollow shell (five
+faces of the box, zero-thickness walls) whose open face is the one toward the room's centre (the
+door side of furniture standing against a wall), or the top for drawers and lids. A drawer, open,
+slides out of its cabinet by most of its depth, with what it holds. Doors are not drawn swung
+open. Containers that cannot close (sinks, bowls) are open at the top, and furniture holding
+other objects inside its box (a side table's shelves) on the side toward the room (room.py).
 
 Shading (all vectorised numpy, no per-pixel Python): Lambert from the hit normals under one
 point light below the ceiling and an ambient term, both varied per room and ``lighting_seed``;
@@ -24,7 +26,7 @@ import numpy as np
 
 from keqa.env import camera
 from keqa.env.o3d import open3d
-from keqa.env.room import Room, RoomObject, has_inside
+from keqa.env.room import Room, RoomObject
 
 DRAWER_PULL = 0.8     # an open drawer comes out by this fraction of its depth
 GRAIN_CELL = 0.015    # metres: the texture's grain
@@ -105,9 +107,9 @@ def _outward(corners: np.ndarray, key: tuple[int, int]) -> np.ndarray:
 
 
 def open_face(obj: RoomObject, room: Room) -> tuple[int, int]:
-    """Which face of an open receptacle is open: a drawer's top, else the side facing the room's centre."""
+    """Which face of a hollow object is open: its top, or the side facing the room's centre."""
     corners = obj.box_corners()
-    if obj.category == "Drawer":
+    if obj.opening == "top":
         return max(FACES, key=lambda k: _outward(corners, k)[1])
     centre = np.array([room.extent[:, 0].mean(), 0.0, room.extent[:, 1].mean()])
     towards = centre - corners.mean(axis=0)
@@ -118,6 +120,11 @@ def open_face(obj: RoomObject, room: Room) -> tuple[int, int]:
         n[1] = 0.0
         return float(n @ towards) / (np.linalg.norm(n) + 1e-9)
     return max(FACES, key=score)
+
+
+def drawn_open(obj: RoomObject, open_ids: frozenset[str]) -> bool:
+    """Whether the object is drawn hollow now: always for containers, while open for openables."""
+    return obj.opening is not None and (not obj.openable or obj.object_id in open_ids)
 
 
 def drawer_shift(obj: RoomObject, room: Room) -> np.ndarray:
@@ -197,7 +204,7 @@ class RoomRenderer:
             offsets, normals, planes = [], [], []
             for i, obj in enumerate(self.room.objects):
                 corners = obj.box_corners() + shifts.get(obj.object_id, 0.0)
-                skip = open_face(obj, self.room) if obj.object_id in open_ids and has_inside(obj) else None
+                skip = open_face(obj, self.room) if drawn_open(obj, open_ids) else None
                 triangles = box_triangles(corners, skip)
                 mesh = o3d.t.geometry.TriangleMesh()
                 mesh.vertex.positions = o3d.core.Tensor(corners.astype(np.float32))

@@ -25,6 +25,9 @@ WALL_THICKNESS = 0.1
 MIN_CEILING = 2.5          # metres above the floor: iTHOR rooms' ceilings are about this or higher
 CEILING_CLEARANCE = 0.2
 ORIENTED_MATCH = 0.01      # an oriented box may poke out of the stored box by this much
+# Openable receptacles that open upward (a lid, a drawer pulled out); the others open at the side.
+TOP_OPENING = ("Drawer", "Box", "Toilet", "LaundryHamper")
+ENCLOSED = 0.02            # an object whose centre is this far inside furniture's box is held in it
 
 
 @dataclass
@@ -40,6 +43,7 @@ class RoomObject:
     corners: np.ndarray | None = None    # (8, 3) oriented box corners (geometry.corners order), world
     openable: bool = False               # has an isOpen state (OpenObject/CloseObject apply)
     default_open: bool = False
+    opening: str | None = None           # the face drawn open: 'top' | 'side'; an openable's only while open
 
     def box_corners(self) -> np.ndarray:
         return self.corners if self.corners is not None else geometry.corners(self.box)
@@ -164,6 +168,7 @@ def load_room(room_id: str, url: str | None = None) -> Room:
         if not structural:
             obj.corners = _oriented(obj, defaults.get(object_id))
         objects.append(obj)
+    _openings(objects)
     floors = [o for o in objects if o.category == "Floor"]
     if not floors:
         raise BadInput(f"room {room_id} has no Floor object to stand on")
@@ -177,8 +182,36 @@ def load_room(room_id: str, url: str | None = None) -> Room:
 
 
 def has_inside(obj: RoomObject) -> bool:
-    """Whether the simulator draws this object hollow when open (an openable receptacle)."""
+    """Whether the object is an openable receptacle (a closed one hides what is in it)."""
     return obj.openable and obj.category in _openable_receptacle_types()
+
+
+def _openings(objects: list[RoomObject]) -> None:
+    """Which objects are drawn as hollow shells, so that what they hold shows as in AI2-THOR.
+
+    A box drawn solid hides everything inside it, which is right for a closed fridge and wrong
+    for a sink, a bowl or a side table with shelves. So: an openable receptacle opens (while open)
+    at its side, or its top for drawers and lids; a container that cannot close (an 'in'
+    receptacle: sink, bowl, pot, garbage can) is open at the top; furniture whose box holds other
+    objects (shelves inside a side table) is open on the side toward the room.
+    """
+    kinds = thor.receptacle_kinds()
+    solid = [o for o in objects if not o.structural]
+    centres = np.array([o.box.mean(axis=0) for o in solid]).reshape(-1, 3)
+    volumes = geometry.volumes(np.array([o.box for o in solid]).reshape(-1, 2, 3))
+    for k, obj in enumerate(solid):
+        kind = kinds.get(obj.category, (None,))[0]
+        if has_inside(obj):
+            obj.opening = "top" if obj.category in TOP_OPENING else "side"
+        elif obj.openable:
+            continue
+        elif kind == "in":
+            obj.opening = "top"
+        elif not obj.pickupable:
+            inside = (((centres > obj.box[0] + ENCLOSED) & (centres < obj.box[1] - ENCLOSED)).all(axis=1)
+                      & (volumes < volumes[k]))
+            if inside.any():
+                obj.opening = "side"
 
 
 def _shell(extent: np.ndarray, floor_y: float, ceiling_y: float) -> list[RoomObject]:
