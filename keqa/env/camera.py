@@ -20,7 +20,7 @@ Field of view: vertical, as ai2thor's ``fieldOfView``; pixels are square.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -74,6 +74,10 @@ class Intrinsics:
         x, y = np.meshgrid(j, i)
         return np.stack([x, y, np.ones_like(x)], axis=-1)
 
+    @lru_cache(maxsize=None)
+    def pixel_rays_as(self, dtype) -> np.ndarray:
+        return self.pixel_rays.astype(dtype)
+
     @cached_property
     def ray_lengths(self) -> np.ndarray:
         """(H, W) length of each pixel's ray per metre of depth: distance = depth * this."""
@@ -111,14 +115,15 @@ def camera_to_world(position, yaw_deg: float, horizon_deg: float) -> np.ndarray:
     return m
 
 
-def rays(intrinsics: Intrinsics, cam_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def rays(intrinsics: Intrinsics, cam_to_world: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
     """(origins, directions), each (H, W, 3) in the world, one ray per pixel centre.
 
     Directions are not unit length: their component along the optical axis is 1, so the hit
     distance a raycaster returns in units of the direction is the depth.
     """
-    directions = intrinsics.pixel_rays @ cam_to_world[:3, :3].T
-    origins = np.broadcast_to(cam_to_world[:3, 3], directions.shape)
+    pixel_rays = intrinsics.pixel_rays if dtype == np.float64 else intrinsics.pixel_rays_as(dtype)
+    directions = pixel_rays @ cam_to_world[:3, :3].T.astype(dtype)
+    origins = np.broadcast_to(cam_to_world[:3, 3].astype(dtype), directions.shape)
     return origins, directions
 
 

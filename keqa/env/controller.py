@@ -32,7 +32,8 @@ from keqa.errors import BadInput
 HORIZON_LIMITS = (-30.0, 60.0)   # ai2thor's standing agent: 30° up to 60° down
 LOOK_STEP = 30.0
 VISIBILITY_DISTANCE = 1.5
-FRAME_CACHE = 32                 # rendered views kept per controller (about 1 MB each at 300x300)
+FRAME_CACHE = 32                 # rendered views kept per controller (about 1 MB each at 300x300):
+                                 # on the grid an agent sees the same view again after four turns
 MOVES = {"MoveAhead": (0, 1), "MoveBack": (0, -1), "MoveRight": (1, 0), "MoveLeft": (-1, 0)}
 ACTIONS = (*MOVES, "RotateLeft", "RotateRight", "LookUp", "LookDown", "Teleport", "TeleportFull",
            "GetReachablePositions", "OpenObject", "CloseObject", "Done", "Pass")
@@ -143,7 +144,7 @@ class Controller:
                  visibilityDistance: float = VISIBILITY_DISTANCE, renderDepthImage: bool = True,
                  renderInstanceSegmentation: bool = True, renderSemanticSegmentation: bool = True,
                  lightingSeed: int = 0, cameraHeight: float = camera.CAMERA_HEIGHT,
-                 database_url: str | None = None, **kwargs):
+                 database_url: str | None = None, frame_cache: int = FRAME_CACHE, **kwargs):
         unknown = sorted(set(kwargs) - IGNORED_INIT)
         if unknown:
             raise BadInput(f"Controller() got unknown arguments: {', '.join(unknown)}")
@@ -157,7 +158,7 @@ class Controller:
             raise BadInput(str(err)) from None
         self.grid_size, self.agent_count, self.rotate_step = float(gridSize), int(agentCount), float(rotateStepDegrees)
         self.visibility_distance, self.camera_height = float(visibilityDistance), float(cameraHeight)
-        self.lighting_seed, self.database_url = lightingSeed, database_url
+        self.lighting_seed, self.database_url, self.frame_cache = lightingSeed, database_url, frame_cache
         self._depth, self._instances = renderDepthImage, renderInstanceSegmentation
         self._semantic = renderSemanticSegmentation
         self.last_event: Event | MultiAgentEvent | None = None
@@ -453,7 +454,7 @@ class Controller:
         if view is None:
             view = self.renderer.render(self.intrinsics, c2w, self.open_ids)
             self._frames[key] = view
-            if len(self._frames) > FRAME_CACHE:
+            while len(self._frames) > self.frame_cache:
                 self._frames.popitem(last=False)
         else:
             self._frames.move_to_end(key)

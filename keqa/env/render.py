@@ -224,25 +224,22 @@ class RoomRenderer:
     def render(self, intrinsics: camera.Intrinsics, cam_to_world: np.ndarray,
                open_ids: frozenset[str] = frozenset()) -> Frame:
         o3d = open3d()
-        origins, directions = camera.rays(intrinsics, cam_to_world)
+        origins, directions = camera.rays(intrinsics, cam_to_world, dtype=np.float32)
         h, w = intrinsics.height, intrinsics.width
         rays = np.empty((h, w, 6), dtype=np.float32)
         rays[..., :3], rays[..., 3:] = origins, directions
         scene = self.scene(open_ids)
         hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
         depth = hit["t_hit"].numpy()
-        missed = ~np.isfinite(depth)
-        index = hit["geometry_ids"].numpy().astype(np.int32)
-        index[missed] = -1
-        depth[missed] = 0.0
-        triangle = scene.offsets[index] + hit["primitive_ids"].numpy().astype(np.int32)
-        triangle[missed] = 0
+        depth[~np.isfinite(depth)] = 0.0
+        # open3d's invalid id, 2**32 - 1, read as int32 is -1: "no object" needs no extra pass
+        index = hit["geometry_ids"].numpy().view(np.int32)
+        triangle = np.take(scene.offsets, index) + hit["primitive_ids"].numpy().view(np.int32)
         cam = cam_to_world[:3, 3]
-        return Frame(lambda: self._shade(scene, cam, directions.astype(np.float32), intrinsics, depth, index, triangle),
-                     depth, index)
+        return Frame(lambda: self._shade(scene, cam, directions, intrinsics, depth, index, triangle), depth, index)
 
     def _shade(self, scene: "_Scene", cam, directions, intrinsics, depth, index, triangle) -> np.ndarray:
-        ids = np.where(index < 0, len(self.room.objects), index)   # a miss takes the palette's black
+        ids = index   # a miss (-1) takes the tables' last row: black, no texture
         # Lambert from the point light. Per triangle, n.(L - p) is constant (n.p is the plane's
         # offset), and its sign toward the camera too, so only the distance to the light is per pixel.
         towards = -np.sign(scene.planes - scene.normals @ cam)          # the face the camera sees
@@ -250,7 +247,7 @@ class RoomRenderer:
         to_light = (self.light_pos - cam).astype(np.float32)
         dist2 = depth * (depth * intrinsics.ray_lengths_squared - 2.0 * (directions @ to_light)) + to_light @ to_light
         dist2 = np.maximum(dist2, 1e-6)
-        lambert = np.take(numerator, triangle) / np.sqrt(dist2)
+        lambert = np.take(numerator, triangle) / np.sqrt(dist2)    # a miss's -1 reads any triangle
         light = self.ambient + lambert * (1.6 / (1.0 + 0.15 * dist2))
         # Texture: grain from a hash of the hit point's cell, stripes that vary per instance.
         points = directions * depth[..., None]
