@@ -7,8 +7,9 @@ one process on one core: a seeded random walk of ai2thor actions (moves, turns, 
 down), each step's RGB frame, depth and instance segmentation taken from the event, as an
 agent loop reads them. Twice: as the Controller runs (it keeps recent views, so a view seen
 again, after four turns or a step back, is not rendered again) and cold (every step rendered).
-Then the render alone: raycasting, and raycasting with shading, at a fixed pose. ai2thor itself
-does about 13 actions/s per thread.
+Then the render alone: raycasting, and raycasting with shading, at a fixed pose. Steps per
+CPU-second (process time) say what one core would give where the machine is shared and wall
+time is not. ai2thor itself does about 13 actions/s per thread.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def walk(room: str, steps: int, size: int, seed: int, frame_cache: int) -> dict:
     c = Controller(scene=room, width=size, height=size, frame_cache=frame_cache)
     rng = random.Random(seed)
     ms, failed = [], 0
+    cpu = time.process_time()
     for _ in range(steps):
         action = rng.choice(ACTIONS)
         t = time.perf_counter()
@@ -43,8 +45,9 @@ def walk(room: str, steps: int, size: int, seed: int, frame_cache: int) -> dict:
         e.frame, e.depth_frame, e.instance_segmentation_frame
         ms.append((time.perf_counter() - t) * 1000)
         failed += not e.metadata["lastActionSuccess"]
+    cpu = time.process_time() - cpu
     c.stop()
-    return {"ms": ms, "failed": failed}
+    return {"ms": ms, "failed": failed, "cpu_s": cpu}
 
 
 def render_alone(room: str, size: int, repeats: int = 100) -> dict:
@@ -75,13 +78,14 @@ def main() -> None:
 
     out = {"size": args.size, "steps_per_room": args.steps, "rooms": ROOMS}
     for name, cache in (("walk", 32), ("walk_cold", 0)):
-        ms, failed = [], 0
+        ms, failed, cpu = [], 0, 0.0
         for k, room in enumerate(ROOMS):
             r = walk(room, args.steps, args.size, args.seed + k, cache)
             ms += r["ms"]
             failed += r["failed"]
-        out[name] = {"steps_per_s": round(1000 * len(ms) / sum(ms), 1), **summary(ms),
-                     "refused_moves": failed}
+            cpu += r["cpu_s"]
+        out[name] = {"steps_per_s": round(1000 * len(ms) / sum(ms), 1),
+                     "steps_per_cpu_s": round(len(ms) / cpu, 1), **summary(ms), "refused_moves": failed}
     out["render"] = {room: render_alone(room, args.size) for room in ROOMS}
 
     if args.json:
@@ -91,8 +95,9 @@ def main() -> None:
           f"{args.steps} random-walk steps in each of {', '.join(ROOMS)}")
     for name, label in (("walk", "as it runs (recent views kept)"), ("walk_cold", "cold (every step rendered)")):
         r = out[name]
-        print(f"  {label:32s} {r['steps_per_s']:7.1f} steps/s   median {r['median_ms']:.2f} ms, "
-              f"p99 {r['p99_ms']:.2f} ms per step ({r['refused_moves']} moves refused by collisions)")
+        print(f"  {label:32s} {r['steps_per_s']:7.1f} steps/s ({r['steps_per_cpu_s']:.1f} per CPU-second)   "
+              f"median {r['median_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms per step "
+              f"({r['refused_moves']} moves refused by collisions)")
     for room, r in out["render"].items():
         print(f"  render alone, {room:16s} raycast median {r['raycast']['median_ms']:.2f} ms, "
               f"with shading {r['raycast_and_shade']['median_ms']:.2f} ms")

@@ -137,7 +137,16 @@ class MultiAgentEvent:
 
 
 class Controller:
-    """ai2thor's ``Controller``, for the rooms in keqa's database (``keqa scenes load``)."""
+    """ai2thor's ``Controller``, for the rooms in keqa's database (``keqa scenes load``).
+
+    Arguments as ai2thor's (scene, width, height, fieldOfView, gridSize, agentCount,
+    rotateStepDegrees, visibilityDistance, renderDepthImage, renderInstanceSegmentation,
+    renderSemanticSegmentation; its Unity-only ones are accepted and ignored), and keqa's own:
+    lightingSeed (the room's lighting varies with it), cameraHeight (above the agent's position),
+    database_url (default: keqa's database) and frame_cache (views kept; 0 renders every step).
+    Agents start at the room's agent_position (keqa.scene_rooms) snapped to the grid, yaw to a
+    quarter turn; a second agent at the nearest reachable point clear of the first.
+    """
 
     def __init__(self, scene: str | None = None, width: int = 300, height: int = 300, fieldOfView: float = 90.0,
                  gridSize: float = 0.25, agentCount: int = 1, rotateStepDegrees: float = 90.0,
@@ -168,9 +177,9 @@ class Controller:
     # ---- lifecycle --------------------------------------------------------------------------
     def reset(self, scene: str | None = None, **kwargs) -> Event | MultiAgentEvent:
         """Load a room (or restart this one): objects as the data has them, agents at the start."""
-        for key in ("width", "height", "fieldOfView"):
-            if key in kwargs:
-                raise BadInput(f"reset({key}=...) is not supported; make a new Controller")
+        unknown = sorted(set(kwargs) - IGNORED_INIT)
+        if unknown:
+            raise BadInput(f"reset() does not take {', '.join(unknown)}: make a new Controller for other settings")
         scene = scene or self.scene
         if scene != self.scene:
             self.room: Room = load_room(scene, self.database_url)
@@ -208,8 +217,7 @@ class Controller:
         if action not in ACTIONS:
             raise BadInput(f"unknown action {action!r}", hint="actions: " + ", ".join(ACTIONS))
         handler = getattr(self, "_" + action)
-        result = handler(self.agents[agent_id], agent_id, **kwargs)
-        ok, message, value = (result + (None,))[:3] if isinstance(result, tuple) else (True, "", None)
+        ok, message, value = (handler(self.agents[agent_id], agent_id, **kwargs) + (None,))[:3]
         reobserve = range(self.agent_count) if action in ("OpenObject", "CloseObject") and ok else [agent_id]
         for i in reobserve:
             self._events[i] = self._observe(i, action, ok if i == agent_id else True, message if i == agent_id else "",
@@ -309,8 +317,8 @@ class Controller:
         if objectId is None:
             raise BadInput(f"{action} needs objectId=...")
         obj = self.room.object(objectId)
-        if obj.structural or obj.object_id not in self._entry_index:
-            raise BadInput(f"{objectId} is part of the room's shell")
+        if obj.object_id not in self._entry_index:
+            raise BadInput(f"{objectId} is a wall or the ceiling keqa adds to the room")
         if not obj.openable:
             return None, f"{action} failed: {objectId} is not openable"
         if not forceAction and not self._events[agent_id].metadata["objects"][self._entry_index[objectId]]["visible"]:
