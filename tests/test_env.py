@@ -211,6 +211,16 @@ def test_reachable_positions_are_free_grid_points_connected_to_the_start(sim):
         assert _teleport(sim, p, 0, 0).metadata["lastActionSuccess"]
 
 
+def test_the_agent_starts_where_its_episode_does_in_every_loaded_room(url):
+    # ai2thor put each episode's agent on a reachable position; the collision model agrees
+    for room in [f"FloorPlan{fp}_v{v}" for fp in (28, 201, 301) for v in range(4)]:
+        c = Controller(scene=room, width=16, height=16, database_url=url)
+        start = c.room.agent_position
+        assert c.nav.free(start[[0, 2]]), (room, c.nav.blocker(start[[0, 2]]))
+        assert c.last_event.metadata["agent"]["position"]["x"] == pytest.approx(round(start[0] / 0.25) * 0.25)
+        assert len(c.reachable_positions()) > 50, room
+
+
 def test_two_agents_have_their_own_poses_and_collide(url):
     c = make_controller(scene=ROOM, agentCount=2, width=64, height=64, database_url=url)
     e = c.last_event

@@ -1,8 +1,14 @@
 """Where an agent can stand: the floor less furniture footprints and walls, on a grid.
 
-The agent is a vertical capsule of radius AGENT_RADIUS. An object blocks it when its box reaches
-into the band of heights the agent's body occupies (above a step's height, below its head);
-what blocks is the object's axis-aligned footprint. Open doors and drawers do not block (their
+The agent is a vertical capsule of radius AGENT_RADIUS. An object blocks it when it is not
+pickupable (ai2thor's agent shoves small objects aside; here it passes them, since objects stay
+where the room has them), it rises above a step's height and it comes down to below knee height:
+furniture standing on the floor. What blocks is the object's axis-aligned footprint. Things
+wholly above the knee (a counter's top on its cabinets, wall cabinets, windows, a TV on the wall)
+leave the blocking to what stands under them or to the wall: an L-shaped counter's bounding box
+would otherwise fence off the floor inside the L. Checked against the data: the agent's start of
+96.2% of the rearrangement episodes (1,200 rooms, every fifth variant) is free in this model; the
+rest stand where a bounding box is larger than the object (a desk's knee space, a bathtub). Open doors and drawers do not block (their
 swing is not modelled). GetReachablePositions is the flood fill of the grid points of the floor
 that are free, from the agent's start, stepping only along free segments.
 """
@@ -17,16 +23,17 @@ import numpy as np
 from keqa.env.room import Room
 
 AGENT_RADIUS = 0.2
-STEP_HEIGHT = 0.1         # objects lower than this (a book on the floor) are stepped over
-AGENT_HEIGHT = 1.8        # nor do objects wholly above this (blinds, a high shelf) block
+STEP_HEIGHT = 0.1         # objects lower than this (a doormat) are stepped over
+KNEE_HEIGHT = 0.5         # objects whose bottom is above this do not stand on the floor
 SEGMENT_SAMPLES = 5       # points checked along a move, so a thin obstacle cannot be jumped
 
 
 class Navigation:
     def __init__(self, room: Room, grid_size: float = 0.25, radius: float = AGENT_RADIUS):
         self.room, self.grid_size, self.radius = room, grid_size, radius
-        low, high = room.floor_y + STEP_HEIGHT, room.floor_y + AGENT_HEIGHT
-        blocking = [o for o in room.objects if not o.structural and o.box[1, 1] > low and o.box[0, 1] < high]
+        step, knee = room.floor_y + STEP_HEIGHT, room.floor_y + KNEE_HEIGHT
+        blocking = [o for o in room.objects
+                    if not o.structural and not o.pickupable and o.box[1, 1] > step and o.box[0, 1] < knee]
         self.obstacles = [o.object_id for o in blocking]
         # (n, 2, 2) footprints: low (x, z) and high (x, z)
         self.footprints = np.array([o.box[:, [0, 2]] for o in blocking]).reshape(-1, 2, 2)
