@@ -6,7 +6,9 @@ On a few rooms (a kitchen, a living room, a bedroom, a bathroom; loaded by `keqa
 one process on one core: a seeded random walk of ai2thor actions (moves, turns, looking up and
 down), each step's RGB frame, depth and instance segmentation taken from the event, as an
 agent loop reads them. Twice: as the Controller runs (it keeps recent views, so a view seen
-again, after four turns or a step back, is not rendered again) and cold (every step rendered).
+again, after four turns or a step back, is not rendered again), cold (every step rendered,
+adaptively: rays through every other pixel, blocks on one face filled from its plane), and cold
+with a ray through every pixel.
 Then the render alone: raycasting, and raycasting with shading, at a fixed pose. Steps per
 CPU-second (process time) say what one core would give where the machine is shared and wall
 time is not. ai2thor itself does about 13 actions/s per thread.
@@ -33,8 +35,8 @@ ACTIONS = ["MoveAhead", "MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "Rotat
            "LookUp", "LookDown"]
 
 
-def walk(room: str, steps: int, size: int, seed: int, frame_cache: int) -> dict:
-    c = Controller(scene=room, width=size, height=size, frame_cache=frame_cache)
+def walk(room: str, steps: int, size: int, seed: int, frame_cache: int, exact: bool) -> dict:
+    c = Controller(scene=room, width=size, height=size, frame_cache=frame_cache, exact_rays=exact)
     rng = random.Random(seed)
     ms, failed = [], 0
     cpu = time.process_time()
@@ -55,15 +57,18 @@ def render_alone(room: str, size: int, repeats: int = 100) -> dict:
     agent = c.agents[0]
     c2w = agent.camera_to_world(c.camera_height)
     intr = camera.Intrinsics(size, size, 90.0)
-    cast, full = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        view = c.renderer.render(intr, c2w, c.open_ids)
-        cast.append((time.perf_counter() - t) * 1000)
-        view.rgb
-        full.append((time.perf_counter() - t) * 1000)
+    out = {}
+    for exact in (False, True):
+        cast, full = [], []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            view = c.renderer.render(intr, c2w, c.open_ids, exact=exact)
+            cast.append((time.perf_counter() - t) * 1000)
+            view.rgb
+            full.append((time.perf_counter() - t) * 1000)
+        out["exact" if exact else "adaptive"] = {"raycast": summary(cast), "raycast_and_shade": summary(full)}
     c.stop()
-    return {"raycast": summary(cast), "raycast_and_shade": summary(full)}
+    return out
 
 
 def main() -> None:
@@ -77,10 +82,10 @@ def main() -> None:
         Controller(scene=room, width=args.size, height=args.size).step(action="RotateLeft")
 
     out = {"size": args.size, "steps_per_room": args.steps, "rooms": ROOMS}
-    for name, cache in (("walk", 32), ("walk_cold", 0)):
+    for name, cache, exact in (("walk", 32, False), ("walk_cold", 0, False), ("walk_cold_exact", 0, True)):
         ms, failed, cpu = [], 0, 0.0
         for k, room in enumerate(ROOMS):
-            r = walk(room, args.steps, args.size, args.seed + k, cache)
+            r = walk(room, args.steps, args.size, args.seed + k, cache, exact)
             ms += r["ms"]
             failed += r["failed"]
             cpu += r["cpu_s"]
@@ -93,14 +98,16 @@ def main() -> None:
         return
     print(f"keqa simulator, {args.size}x{args.size}, RGB + depth + instance segmentation, one process, "
           f"{args.steps} random-walk steps in each of {', '.join(ROOMS)}")
-    for name, label in (("walk", "as it runs (recent views kept)"), ("walk_cold", "cold (every step rendered)")):
+    for name, label in (("walk", "as it runs (recent views kept)"), ("walk_cold", "cold (every step rendered)"),
+                        ("walk_cold_exact", "cold, a ray through every pixel")):
         r = out[name]
         print(f"  {label:32s} {r['steps_per_s']:7.1f} steps/s ({r['steps_per_cpu_s']:.1f} per CPU-second)   "
               f"median {r['median_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms per step "
               f"({r['refused_moves']} moves refused by collisions)")
     for room, r in out["render"].items():
-        print(f"  render alone, {room:16s} raycast median {r['raycast']['median_ms']:.2f} ms, "
-              f"with shading {r['raycast_and_shade']['median_ms']:.2f} ms")
+        for mode in ("adaptive", "exact"):
+            print(f"  render alone, {room:16s} {mode:8s} raycast median {r[mode]['raycast']['median_ms']:.2f} ms, "
+                  f"with shading {r[mode]['raycast_and_shade']['median_ms']:.2f} ms")
 
 
 if __name__ == "__main__":

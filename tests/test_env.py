@@ -150,6 +150,19 @@ def test_depth_is_the_distance_along_the_optical_axis_to_floor_and_walls(sim):
     assert np.allclose(e.depth_frame[floor], expected[floor], atol=1e-3)
 
 
+@pytest.mark.parametrize("size", [(300, 300), (161, 119)])
+def test_adaptive_rendering_agrees_with_a_ray_through_every_pixel(sim, size):
+    sim.reset(ROOM)
+    intr = camera.Intrinsics(*size)
+    for p, yaw, horizon in _poses(sim, 6):
+        c2w = camera.camera_to_world(camera.camera_position([p["x"], p["y"], p["z"]]), yaw, horizon)
+        exact = sim.renderer.render(intr, c2w, sim.open_ids, exact=True)
+        fast = sim.renderer.render(intr, c2w, sim.open_ids)
+        same = exact.object_index == fast.object_index
+        assert same.mean() > 0.999
+        assert np.allclose(exact.depth[same], fast.depth[same], atol=1e-4)
+
+
 @pytest.mark.parametrize("room", ROOMS)
 def test_back_projected_pixels_land_on_the_boxes_of_their_objects(url, room):
     c = Controller(scene=room, width=160, height=120, database_url=url)

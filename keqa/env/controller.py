@@ -133,6 +133,8 @@ class MultiAgentEvent:
         self.events = events
 
     def __getattr__(self, name):
+        if name in ("events", "active_agent_id"):   # not set yet (copying, unpickling)
+            raise AttributeError(name)
         return getattr(self.events[self.active_agent_id], name)
 
 
@@ -143,7 +145,8 @@ class Controller:
     rotateStepDegrees, visibilityDistance, renderDepthImage, renderInstanceSegmentation,
     renderSemanticSegmentation; its Unity-only ones are accepted and ignored), and keqa's own:
     lightingSeed (the room's lighting varies with it), cameraHeight (above the agent's position),
-    database_url (default: keqa's database) and frame_cache (views kept; 0 renders every step).
+    database_url (default: keqa's database), frame_cache (views kept; 0 renders every step) and
+    exact_rays (a ray through every pixel, rather than RoomRenderer.render's adaptive sampling).
     Agents start at the room's agent_position (keqa.scene_rooms) snapped to the grid, yaw to a
     quarter turn; a second agent at the nearest reachable point clear of the first.
     """
@@ -153,7 +156,8 @@ class Controller:
                  visibilityDistance: float = VISIBILITY_DISTANCE, renderDepthImage: bool = True,
                  renderInstanceSegmentation: bool = True, renderSemanticSegmentation: bool = True,
                  lightingSeed: int = 0, cameraHeight: float = camera.CAMERA_HEIGHT,
-                 database_url: str | None = None, frame_cache: int = FRAME_CACHE, **kwargs):
+                 database_url: str | None = None, frame_cache: int = FRAME_CACHE, exact_rays: bool = False,
+                 **kwargs):
         unknown = sorted(set(kwargs) - IGNORED_INIT)
         if unknown:
             raise BadInput(f"Controller() got unknown arguments: {', '.join(unknown)}")
@@ -168,6 +172,7 @@ class Controller:
         self.grid_size, self.agent_count, self.rotate_step = float(gridSize), int(agentCount), float(rotateStepDegrees)
         self.visibility_distance, self.camera_height = float(visibilityDistance), float(cameraHeight)
         self.lighting_seed, self.database_url, self.frame_cache = lightingSeed, database_url, frame_cache
+        self.exact_rays = exact_rays
         self._depth, self._instances = renderDepthImage, renderInstanceSegmentation
         self._semantic = renderSemanticSegmentation
         self.last_event: Event | MultiAgentEvent | None = None
@@ -460,7 +465,7 @@ class Controller:
         key = (tuple(np.round(c2w[:3].ravel(), 6)), self.open_ids)
         view = self._frames.get(key)
         if view is None:
-            view = self.renderer.render(self.intrinsics, c2w, self.open_ids)
+            view = self.renderer.render(self.intrinsics, c2w, self.open_ids, exact=self.exact_rays)
             self._frames[key] = view
             while len(self._frames) > self.frame_cache:
                 self._frames.popitem(last=False)
