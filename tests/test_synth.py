@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -15,10 +16,16 @@ from keqa.dataset.render import Words
 from keqa.dataset.trees import Filter, Group, Knowledge, Question
 from keqa.errors import BadInput
 from keqa.eval.synth import without_knowledge
-from keqa.synth.actions import ProgramState, compile_programs, target_of
+from keqa.synth.actions import ProgramState, compile_programs, target_of, tokenize
 
 ROOM = "FloorPlan27_v0"          # a test kitchen no other module of the session loads
-PARAPHRASES = Path(__file__).parent / "data" / "paraphrases.jsonl"
+# The hand-written robustness sets: the first written against the dataset grammar's frames, the
+# second ("blind") by someone who saw only the test questions, not the frames training adds.
+PARAPHRASES = [Path(__file__).parent / "data" / name for name in ("paraphrases.jsonl", "paraphrases_blind.jsonl")]
+
+
+def robustness_rows(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +72,51 @@ def test_a_program_reads_back_into_actions_and_compiles_to_itself(question, tree
     assert plan_sql == programs.plan_sql(tree, Words(tuple(heads), tuple(targets)))
 
 
+@pytest.fixture(scope="module")
+def augmenter(db_url):
+    from keqa.synth.augment import Augmenter
+
+    with psycopg.connect(db_url) as conn:
+        return Augmenter(dict(conn.execute("SELECT category, label FROM keqa.object_categories")))
+
+
+@pytest.mark.parametrize("question, tree, heads, targets", TREES)
+def test_a_training_question_said_anew_keeps_its_program(db_url, room, augmenter, question, tree, heads, targets):
+    """Augmentation changes the words around a program's phrases, never what the program asks:
+    the new question's program gives the same answer on a real room."""
+    import random
+
+    from keqa.synth import executor
+
+    sql = tree_programs(tree, heads, targets)
+    tokens, decoded = target_of(question, sql)
+    rng = random.Random(0)
+    said = [augmenter.say(tokens, decoded, rng) for _ in range(8)]
+    assert all(s is not None for s in said)
+    assert len({text for text, _ in said} | {question}) > 5          # other words each time
+    with psycopg.connect(db_url) as conn:
+        expected = executor.run_answer(conn, sql, room)
+        for text, target in said:
+            assert [a for a in target.actions] == decoded.actions, text   # the same program shape
+            again, _ = compile_programs(target, tokenize(text))
+            assert executor.run_answer(conn, again, room) == expected, text
+
+
+def test_the_dataset_grammar_says_groups_as_it_always_has():
+    """The forms that joining groups gained for augmentation leave the dataset's words as they were."""
+    import random
+
+    from keqa.dataset.grammar import load_grammar
+    from keqa.dataset.render import Renderer
+
+    r = Renderer(load_grammar(), {"Apple": "apple", "Knife": "knife", "Mug": "mug"})
+    union = Group((Filter("Apple"), Filter("Knife"), Filter("Mug")), "or")
+    assert r.group_np(union, random.Random(0), True)[0] == "apples, knives or mugs"
+    both = Group((Filter(CUT), Filter(None, "in", "Mug")), "and")
+    text = r.group_np(both, random.Random(0), True)[0]
+    assert re.fullmatch(r"(objects|things|items) that .+ cut food and are (in|inside) (a|the) mug", text), text
+
+
 def test_the_grammar_refuses_what_no_program_has():
     state = ProgramState()
     for action in ("counting", "and2", "named", "<span>", "norel"):
@@ -86,6 +138,23 @@ def test_the_model_copies_a_phrase_it_never_saw(synth):
     assert "categories_with('UsedFor', 'store binary information', 1)" in p.plan_sql
 
 
+def test_beam_search_of_width_one_is_greedy_decoding_and_wider_beams_give_programs(synth):
+    from keqa.synth.pointer import beam_decode
+    from keqa.synth.train import batch_words
+
+    questions = [q for q, *_ in TREES] + ["Do knives outnumber mugs here?", "Anything used to cut food near the sink?"]
+    model = synth.checkpoint.model
+    words, lengths = batch_words(synth.checkpoint.vocab, questions)
+    greedy = model.decode(words, lengths)
+    assert [(d.actions, d.spans) for d in beam_decode(model, words, lengths, width=1)] == \
+        [(d.actions, d.spans) for d in greedy]
+    for d in beam_decode(model, words, lengths, width=4):
+        state = ProgramState()
+        for action in d.actions:
+            state.push(action)
+        assert state.done
+
+
 def test_the_model_writes_both_programs_of_known_questions(synth):
     for question, tree, heads, targets in TREES:
         p = synth.one(question)
@@ -105,19 +174,21 @@ def test_a_question_that_is_no_question_is_refused(synth):
     assert "no words" in str(results[0]) and "too long" in str(results[2])
 
 
-def test_the_robustness_set_pairs_rephrasings_with_dataset_questions():
-    """The hand-written robustness set (its score is measured by `keqa eval paraphrases`): at least
+@pytest.mark.parametrize("path", PARAPHRASES, ids=lambda p: p.stem)
+def test_the_robustness_set_pairs_rephrasings_with_dataset_questions(path):
+    """A hand-written robustness set (its score is measured by `keqa eval paraphrases`): at least
     100 pairs over the four types, each rephrasing different from its canonical question."""
-    rows = [json.loads(line) for line in PARAPHRASES.read_text().splitlines() if line.strip()]
-    assert len(rows) >= 100
+    rows = robustness_rows(path)
+    assert len(rows) >= 100 and len({r["paraphrase"] for r in rows}) == len(rows)
     assert all(set(r) == {"room", "subset", "type", "canonical", "paraphrase", "answer"} for r in rows)
     assert {r["type"] for r in rows} == {"existence", "counting", "comparing", "enumerating"}
     assert all(r["paraphrase"].lower() != r["canonical"].lower() for r in rows)
 
 
-def test_canonical_questions_of_the_robustness_set_get_their_programs(synth):
+@pytest.mark.parametrize("path", PARAPHRASES, ids=lambda p: p.stem)
+def test_canonical_questions_of_the_robustness_set_get_their_programs(synth, path):
     """Every canonical question is a test question of the dataset: the model reads each one."""
-    rows = [json.loads(line) for line in PARAPHRASES.read_text().splitlines() if line.strip()]
+    rows = robustness_rows(path)
     read = synth.programs([r["canonical"] for r in rows])
     assert not [r["canonical"] for r, p in zip(rows, read) if isinstance(p, BadInput)]
 
@@ -178,13 +249,16 @@ def test_a_question_carrying_sql_runs_nothing(db_url, room):
         assert conn.execute("SELECT count(*) FROM keqa.scene_objects").fetchone()[0] == before
 
 
-def test_the_same_seed_trains_the_same_weights():
+def test_the_same_seed_trains_the_same_weights(augmenter):
+    """Augmentation included: the questions said anew come from the same seeded draws."""
     from keqa.synth.train import Example, train_on
 
     examples = [Example(f"q{i}", "keqa", "train", ROOM, tree.qtype, question, tree_programs(tree, heads, targets),
                         "", 0, "0") for i, (question, tree, heads, targets) in enumerate(TREES)]
-    runs = [train_on(examples, "pointer", epochs=2, seed=3, batch_size=2, progress=False) for _ in range(2)]
-    other = train_on(examples, "pointer", epochs=2, seed=4, batch_size=2, progress=False)
+    runs = [train_on(examples, "pointer", epochs=2, seed=3, batch_size=2, progress=False, augmenter=augmenter)
+            for _ in range(2)]
+    other = train_on(examples, "pointer", epochs=2, seed=4, batch_size=2, progress=False, augmenter=augmenter)
+    assert runs[0].made["augmented"] > 0
     a, b, c = (r.model.state_dict() for r in (*runs, other))
     assert all(a[k].equal(b[k]) for k in a)
     assert not all(a[k].equal(c[k]) for k in a)

@@ -19,6 +19,12 @@ class Grammar:
     knowledge: dict[str, dict]          # relation -> {hops, np, vp}
     counting_answers: list[int]
     enumerating_objects: list[int]
+    # How groups join their filters: {noun} and {clauses} for an intersection, {first} (the
+    # filters but the last, comma-joined) and {last} for a union. The dataset's grammar has one
+    # form of each; the training-only paraphrase grammar (keqa/synth/paraphrase.toml) has more.
+    intersections: tuple[str, ...] = ("{noun} that {clauses}",)
+    clause_joiners: tuple[str, ...] = (" and ",)
+    unions: tuple[str, ...] = ("{first} or {last}",)
 
     def hops(self, relation: str) -> int:
         return self.knowledge[relation]["hops"]

@@ -71,6 +71,11 @@ class Renderer:
             "be": "are" if plural else "is", "have": "have" if plural else "has", "can": "can",
             "to": "for" if x.split(" ")[0].endswith("ing") else "to"})
 
+    @staticmethod
+    def pick(forms, rng: random.Random) -> str:
+        """One of the forms; a single form draws nothing from rng (the dataset's texts depend on its draws)."""
+        return forms[0] if len(forms) == 1 else rng.choice(forms)
+
     def generic(self, rng: random.Random, plural: bool) -> str:
         noun = rng.choice(self.grammar.generic_nouns)
         return self.inflect.plural_noun(noun) if plural else noun
@@ -105,7 +110,8 @@ class Renderer:
         if g.connector != "and":
             parts = [self.filter_np(f, rng, plural) for f in g.filters]
             texts = [p[0] if plural else self.a(p[0]) for p in parts]
-            text = texts[0] if len(texts) == 1 else ", ".join(texts[:-1]) + " or " + texts[-1]
+            text = texts[0] if len(texts) == 1 else fill(self.pick(self.grammar.unions, rng), {
+                "first": ", ".join(texts[:-1]), "last": texts[-1]})
             return text, [p[1] for p in parts], [p[2] for p in parts]
         # The intersection: one head, then every filter's clause ("objects that are used to cut
         # food and are near a sink").
@@ -128,7 +134,8 @@ class Renderer:
                 clauses.append(f"{'are' if plural else 'is'} {said}")
             heads.append(head)
             targets.append(target)
-        text = f"{noun} that {' and '.join(clauses)}"
+        text = fill(self.pick(self.grammar.intersections, rng), {
+            "noun": noun, "clauses": self.pick(self.grammar.clause_joiners, rng).join(clauses)})
         return (text if plural else self.a(text)), heads, targets
 
     # -- questions -------------------------------------------------------------------------------

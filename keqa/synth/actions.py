@@ -112,8 +112,9 @@ class ProgramState:
         return "group" if self.groups_left else "end"
 
 
-def compile_programs(decoded: Decoded, tokens: list[str]) -> tuple[str, str]:
-    """(answer SQL, plan SQL) of a complete action sequence over the question's tokens."""
+def program_tree(decoded: Decoded, tokens: list[str]) -> tuple[Question, Words]:
+    """The syntax tree a complete action sequence says, with the copied phrases as its words.
+    A named head's value is its words here ('knives'), not a category: the database resolves them."""
     phrases = iter(" ".join(tokens[a:b + 1]) for a, b in decoded.spans)
     steps = iter(a for a in decoded.actions if a != SPAN)
     qtype = next(steps)
@@ -136,7 +137,12 @@ def compile_programs(decoded: Decoded, tokens: list[str]) -> tuple[str, str]:
         q = Question("comparing", tuple(groups), qtype.split(":")[1])
     else:
         q = Question(qtype, tuple(groups))
-    words = Words(tuple(heads), tuple(targets))
+    return q, Words(tuple(heads), tuple(targets))
+
+
+def compile_programs(decoded: Decoded, tokens: list[str]) -> tuple[str, str]:
+    """(answer SQL, plan SQL) of a complete action sequence over the question's tokens."""
+    q, words = program_tree(decoded, tokens)
     return programs.answer_sql(q, words), programs.plan_sql(q, words)
 
 

@@ -12,6 +12,9 @@ Whatever the weights, only a well-formed program can come out.
 
 from __future__ import annotations
 
+import copy
+from dataclasses import dataclass, field
+
 import torch
 from torch import nn
 
@@ -141,6 +144,93 @@ class PointerProgramModel(nn.Module):
             prev_kind = torch.tensor(kinds).unsqueeze(1)
             prev_value = torch.tensor(values).unsqueeze(1)
         return [d if g.done else None for d, g in zip(out, grammar)]
+
+
+@dataclass
+class _Hypothesis:
+    """A partial program in the beam: its log-probability, grammar state and the last step's input."""
+
+    logp: float
+    grammar: ProgramState
+    decoded: Decoded
+    state: int                       # its row in the beam's recurrent state
+    kind: int = -1                   # the last step: -1 none yet, 0 an action, 1 a span start, 2 a span end
+    value: int = 0
+    pending_start: int | None = None
+    steps: list = field(default_factory=list)
+
+    def extend(self, logp: float, p: float, kind: int, value: int) -> "_Hypothesis":
+        h = _Hypothesis(self.logp + logp, copy.copy(self.grammar), Decoded(list(self.decoded.actions),
+                        list(self.decoded.spans), min(self.decoded.confidence, p)), self.state, kind, value,
+                        self.pending_start)
+        if kind == 1:
+            h.pending_start = value
+        elif kind == 2:
+            h.decoded.spans.append((h.pending_start, value))
+            h.pending_start = None
+            h.grammar.push(SPAN)
+            h.decoded.actions.append(SPAN)
+        else:
+            h.grammar.push(ACTIONS[value])
+            h.decoded.actions.append(ACTIONS[value])
+        return h
+
+
+@torch.no_grad()
+def beam_decode(model: PointerProgramModel, words, lengths, width: int = 4, max_steps: int = 64) -> list[Decoded | None]:
+    """Beam search under the grammar, one question at a time: the most probable well-formed program
+    (sum of log-probabilities over its steps: actions, span starts and ends), where greedy decoding
+    can be led off by one early step. ``width`` 1 is greedy decoding."""
+    out = []
+    for b in range(words.shape[0]):
+        n = int(lengths[b])
+        enc = model.encode(words[b:b + 1, :n], lengths[b:b + 1])
+        beam = [_Hypothesis(0.0, ProgramState(), Decoded(), 0)]
+        state = enc.start
+        for _ in range(max_steps):
+            if all(h.grammar.done for h in beam):
+                break
+            live = [h for h in beam if not h.grammar.done]
+            rows = torch.tensor([h.state for h in live])
+            kinds = torch.tensor([[h.kind] for h in live])
+            values = torch.tensor([[h.value] for h in live])
+            k = len(live)
+            expanded = _expand(enc, k)
+            features, (hs, cs) = model.decoder(model.inputs(kinds, values, expanded),
+                                               (state[0][:, rows], state[1][:, rows]), expanded)
+            actions = torch.log_softmax(model.out(features)[:, 0], -1)
+            starts = torch.log_softmax(model.start_scores(features, expanded)[:, 0], -1)
+            ends = torch.log_softmax(model.end_scores(features, values, expanded)[:, 0], -1)
+            candidates = [h for h in beam if h.grammar.done]
+            for i, h in enumerate(live):
+                h.state = i
+                if h.pending_start is not None:
+                    scores, kind = ends[i], 2
+                    options = range(h.pending_start, min(n, h.pending_start + MAX_SPAN))
+                elif h.grammar.allowed() == (SPAN,):
+                    scores, kind = starts[i], 1
+                    options = range(n)
+                else:
+                    ids = [ACTION_ID[a] for a in h.grammar.allowed()]
+                    local = torch.log_softmax(actions[i, ids], -1)   # over what the grammar allows here
+                    for j, a in enumerate(ids):
+                        candidates.append(h.extend(float(local[j]), float(local[j].exp()), 0, a))
+                    continue
+                best = sorted(options, key=lambda t: -float(scores[t]))[:width]
+                for t in best:
+                    candidates.append(h.extend(float(scores[t]), float(scores[t].exp()), kind, t))
+            beam = sorted(candidates, key=lambda h: -h.logp)[:width]
+            state = (hs, cs)
+        done = [h for h in beam if h.grammar.done]
+        out.append(max(done, key=lambda h: h.logp).decoded if done else None)
+    return out
+
+
+def _expand(enc: Encoded, k: int) -> Encoded:
+    """One question's encoding repeated for the k hypotheses of its beam."""
+    e = Encoded(enc.states.expand(k, -1, -1), enc.mask.expand(k, -1), None)
+    e.keys, e.start_keys, e.end_keys = (t.expand(k, -1, -1) for t in (enc.keys, enc.start_keys, enc.end_keys))
+    return e
 
 
 def target_tensors(decoded: Decoded) -> tuple[list[int], list[int]]:

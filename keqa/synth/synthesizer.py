@@ -18,10 +18,12 @@ import torch
 from keqa.errors import BadInput
 from keqa.synth import executor
 from keqa.synth.actions import compile_programs, tokenize
+from keqa.synth.pointer import beam_decode
 from keqa.synth.seq2seq import sql_text
 from keqa.synth.train import Checkpoint, batch_words, checkpoint_path, load
 
 MIN_CONFIDENCE = 0.5     # below this at any step, the model's reading is a guess
+BEAM = 1                 # beam width of our model's grammar-guided search (1: greedy)
 MAX_QUESTION_WORDS = 80  # the longest generated question has 77 tokens
 BATCH = 256
 
@@ -34,16 +36,17 @@ class Programs:
 
 
 class Synthesizer:
-    def __init__(self, checkpoint: Checkpoint, path: Path | None = None):
+    def __init__(self, checkpoint: Checkpoint, path: Path | None = None, beam: int = BEAM):
         self.checkpoint = checkpoint
         self.path = path
+        self.beam = beam
         self.kind = checkpoint.kind
         torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
 
     @classmethod
-    def load(cls, kind: str = "pointer", path: Path | None = None) -> "Synthesizer":
+    def load(cls, kind: str = "pointer", path: Path | None = None, beam: int = BEAM) -> "Synthesizer":
         path = path or checkpoint_path(kind)
-        return cls(load(path), path)
+        return cls(load(path), path, beam)
 
     def programs(self, questions: list[str]) -> list[Programs | BadInput]:
         """Per question its programs, or the error that says why there are none."""
@@ -74,7 +77,8 @@ class Synthesizer:
         ck = self.checkpoint
         words, lengths = batch_words(ck.vocab, [questions[i] for i in live])
         if self.kind == "pointer":
-            decoded = ck.model.decode(words, lengths)
+            decoded = (ck.model.decode(words, lengths) if self.beam == 1
+                       else beam_decode(ck.model, words, lengths, self.beam))
             for i, d in zip(live, decoded):
                 results[i] = self._pointer_programs(questions[i], d)
         else:

@@ -39,6 +39,7 @@ def checkpoint_path(kind: str) -> Path:
     own = trained_path(kind)
     return own if own.is_file() else SHIPPED / f"{kind}.pt"
 WORD_DROPOUT = 0.1       # training words hidden as <unk>: the pointer learns to copy what it never saw
+AUGMENTED = 0.5          # of the pointer's training questions each epoch, said anew (keqa.synth.augment)
 
 @dataclass
 class Example:
@@ -137,6 +138,20 @@ def _batches(n: int, size: int, rng: random.Random, lengths: list[int]) -> list[
     rng.shuffle(batches)
     return batches
 
+def _said_again(examples: list[Example], augmenter, rng: random.Random) -> list[tuple[str, tuple]]:
+    """Per example (question, target tensors): as the dataset says it, or a share said anew."""
+    out = []
+    for e in examples:
+        tokens, decoded = target_of(e.question, e.answer_sql)
+        question = e.question
+        if augmenter is not None and rng.random() < AUGMENTED:
+            again = augmenter.say(tokens, decoded, rng)
+            if again is not None:
+                question, decoded = again
+        out.append((question, target_tensors(decoded)))
+    return out
+
+
 def train(conn, kind: str = "pointer", epochs: int | None = None, seed: int = 0, batch_size: int = 128,
           limit: int | None = None, progress: bool = True) -> Checkpoint:
     if kind not in MODELS:
@@ -144,51 +159,60 @@ def train(conn, kind: str = "pointer", epochs: int | None = None, seed: int = 0,
     examples = load_examples(conn, "train")
     if not examples:
         raise BadInput("the database has no training questions", hint="run `keqa dataset generate` first")
-    return train_on(examples, kind, epochs, seed, batch_size, limit, progress)
+    augmenter = None
+    if kind == "pointer":
+        from keqa.synth.augment import Augmenter
+        augmenter = Augmenter(dict(conn.execute("SELECT category, label FROM keqa.object_categories")))
+    return train_on(examples, kind, epochs, seed, batch_size, limit, progress, augmenter)
 
 
 def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None = None, seed: int = 0,
-             batch_size: int = 128, limit: int | None = None, progress: bool = True) -> Checkpoint:
-    """Train on these examples; the same examples and seed give the same weights."""
+             batch_size: int = 128, limit: int | None = None, progress: bool = True, augmenter=None) -> Checkpoint:
+    """Train on these examples; the same examples and seed give the same weights. With an
+    ``augmenter`` (keqa.synth.augment.Augmenter), the pointer model sees a share of each
+    epoch's questions said another way."""
     torch.manual_seed(seed)
     rng = random.Random(seed)
     examples = list(examples)
     rng.shuffle(examples)
     examples = examples[:limit] if limit else examples
     t0 = time.perf_counter()
-    vocab = Vocabulary.build(question_words(e.question) for e in examples)
     if kind == "pointer":
-        targets, kept = [], []
-        for e in examples:
-            t = target_of(e.question, e.answer_sql)
-            if t is not None:
-                kept.append(e)
-                targets.append(target_tensors(t[1]))
-        examples = kept
+        examples = [e for e in examples if target_of(e.question, e.answer_sql) is not None]
+        said = _said_again(examples, augmenter, rng)          # the first epoch's questions
+        # The vocabulary knows the first epoch's new words too; later ones' are <unk>, as a user's may be.
+        vocab = Vocabulary.build(question_words(q) for q, _ in said)
         model, target_vocab = PointerProgramModel(len(vocab)), None
         epochs = epochs or 6
     else:
+        vocab = Vocabulary.build(question_words(e.question) for e in examples)
         outputs = [sql_tokens(e.answer_sql) if kind == "baseline" else e.answer_text.lower().split()
                    for e in examples]
         target_vocab = Vocabulary.build(outputs, specials=SPECIALS)
         targets = [target_vocab.encode(o) + [EOS] for o in outputs]
+        lengths = [len(t) for t in targets]
         model = Seq2Seq(len(vocab), len(target_vocab))
         epochs = epochs or 2   # the baseline decodes ~50 SQL tokens a program: 2 epochs fit the 30-minute budget
     optimiser = torch.optim.Adam(model.parameters(), lr=2e-3)
-    lengths = [len(t[0]) if kind == "pointer" else len(t) for t in targets]
     model.train()
     steps = 0
     for epoch in range(epochs):
+        if kind == "pointer" and epoch and augmenter is not None:
+            said = _said_again(examples, augmenter, rng)      # said anew each epoch
+        if kind == "pointer":   # the encoder runs over the question's words, the decoder over the program's steps
+            lengths = [len(tokenize(q)) + len(t[0]) for q, t in said]
         batches = _batches(len(examples), batch_size, rng, lengths)
         bar = tqdm(batches, desc=f"{kind} epoch {epoch + 1}/{epochs}", unit=" batches", disable=not progress)
         total = 0.0
         for batch in bar:
-            words, word_lengths = batch_words(vocab, [examples[i].question for i in batch], WORD_DROPOUT, rng)
             if kind == "pointer":
-                kinds = padded([targets[i][0] for i in batch], fill=-1)
-                values = padded([targets[i][1] for i in batch], fill=0)
+                pairs = [said[i] for i in batch]
+                words, word_lengths = batch_words(vocab, [q for q, _ in pairs], WORD_DROPOUT, rng)
+                kinds = padded([t[0] for _, t in pairs], fill=-1)
+                values = padded([t[1] for _, t in pairs], fill=0)
                 loss = model.loss(words, word_lengths, kinds, values)
             else:
+                words, word_lengths = batch_words(vocab, [examples[i].question for i in batch], WORD_DROPOUT, rng)
                 loss = model.loss(words, word_lengths, padded([targets[i] for i in batch]))
             optimiser.zero_grad()
             loss.backward()
@@ -202,5 +226,6 @@ def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None 
             group["lr"] *= 0.7
     model.eval()
     made = {"seed": seed, "epochs": epochs, "examples": len(examples), "batch_size": batch_size,
+            "augmented": AUGMENTED if augmenter else 0.0,
             "seconds": round(time.perf_counter() - t0, 1), "threads": torch.get_num_threads()}
     return Checkpoint(kind, model, vocab, target_vocab, made)
