@@ -49,26 +49,33 @@ def synth(
         console.print(table)
 
 
+ROBUSTNESS_SETS = [Path("tests/data/paraphrases.jsonl"), Path("tests/data/paraphrases_blind.jsonl")]
+
+
 @app.command()
 def paraphrases(
-    path: Path = typer.Argument(Path("tests/data/paraphrases.jsonl"), help="JSONL of room, canonical, paraphrase, "
-                                "type, answer."),
+    paths: list[Path] = typer.Argument(None, help="JSONL files of room, subset, type, canonical, paraphrase, "
+                                       "answer (default: the two hand-written sets in tests/data)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Robustness: the share of hand-written rephrasings answered as their canonical question is."""
     from keqa.errors import BadInput
     from keqa.eval.synth import paraphrases as run
 
-    if not path.is_file():
-        raise BadInput(f"no file {path}", hint="the robustness set is tests/data/paraphrases.jsonl in a checkout")
+    paths = paths or ROBUSTNESS_SETS
+    for path in paths:
+        if not path.is_file():
+            raise BadInput(f"no file {path}", hint="the robustness sets are tests/data/paraphrases*.jsonl in a checkout")
     with connect() as conn:
-        report = run(conn, path)
+        reports = {str(path): run(conn, path) for path in paths}
     if as_json:
-        print(json.dumps(report, indent=2))
+        print(json.dumps(reports, indent=2))
         return
-    agree = report["agree"]
-    console.print(f"{report['questions']} rephrased questions answered as their canonical ones: {agree['all']:.1f}% "
-                  + "(" + ", ".join(f"{t} {agree.get(t, 0):.1f}%" for t in QUESTION_TYPES) + ")")
-    for miss in report["misses"]:
-        console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim](canonical: {miss['canonical']})[/dim]",
+    for path, report in reports.items():
+        agree = report["agree"]
+        console.print(f"{path}: {report['questions']} rephrased questions answered as their canonical ones: "
+                      f"{agree['all']:.1f}% (" + ", ".join(f"{t} {agree.get(t, 0):.1f}%" for t in QUESTION_TYPES) + ")",
                       highlight=False)
+        for miss in report["misses"]:
+            console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim](canonical: {miss['canonical']})[/dim]",
+                          highlight=False)
