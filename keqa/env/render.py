@@ -298,15 +298,18 @@ class RoomRenderer:
         lambert = np.take(numerator, triangle) / np.sqrt(dist2)    # a miss's -1 reads any triangle
         light = self.ambient + lambert * (1.6 / (1.0 + 0.15 * dist2))
         # Texture: grain from a hash of the hit point's cell, stripes that vary per instance.
-        points = directions * depth[..., None]
+        points = np.multiply(directions, depth[..., None])   # in place from here on: fewer temporaries
         points += cam.astype(np.float32)
-        cell = np.floor(points * (1.0 / GRAIN_CELL)).astype(np.int32)
-        grain = ((cell[..., 0] * 73856093) ^ (cell[..., 1] * 19349663) ^ (cell[..., 2] * 83492791)) & 255
         stripes = np.sin(np.einsum("hwc,hwc->hw", points, np.take(self.stripe_dir, ids, axis=0)))
-        shade = light * (0.92 + grain * np.float32(0.08 / 255.0) + np.take(self.stripe_amp, ids) * stripes)
+        points *= np.float32(1.0 / GRAIN_CELL)
+        cell = np.floor(points, out=points).astype(np.int32)
+        grain = ((cell[..., 0] * 73856093) ^ (cell[..., 1] * 19349663) ^ (cell[..., 2] * 83492791)) & 255
+        stripes *= np.take(self.stripe_amp, ids)
+        stripes += grain * np.float32(0.08 / 255.0) + np.float32(0.92)
+        stripes *= light
         rgb = np.take(self.base, ids, axis=0)
-        rgb *= shade[..., None]
-        return np.minimum(rgb, 255.0).astype(np.uint8)
+        rgb *= stripes[..., None]
+        return np.minimum(rgb, 255.0, out=rgb).astype(np.uint8)
 
 
 @dataclass
