@@ -1,7 +1,8 @@
 """``keqa eval memory``: reconstruction quality after a full scan, per perception mode.
 
-On test rooms (split 'test'; the same rooms for every mode: of each of the 20 test layouts in
-turn, variants 0, 1, ... so that ``--rooms 20`` covers every test FloorPlan once), after a full
+On test rooms (split 'test'; the same rooms for every mode: variant 0 of FloorPlans 26, 226, 326,
+426, 27, 227, ... so that every 4 rooms take each room type once and ``--rooms 20`` covers every
+test FloorPlan once; then variant 1, ...), after a full
 scan (``keqa.memory.scan``; a finished scan of the room with the same settings is reused):
 
 - Objects. Structural categories (the floor) are left out on both sides. Within each category,
@@ -40,7 +41,7 @@ def test_rooms(conn, n: int) -> list[str]:
         """SELECT r.room_id, r.layout_id, r.variant FROM keqa.scene_rooms r
              JOIN keqa.scene_layouts l USING (layout_id)
             WHERE l.split = 'test' AND EXISTS (SELECT 1 FROM keqa.dataset_questions q WHERE q.room_id = r.room_id)
-            ORDER BY r.variant, l.floorplan""").fetchall()
+            ORDER BY r.variant, l.floorplan % 100, l.floorplan""").fetchall()
     if not rows:
         raise BadInput("the database has no test rooms with questions",
                        hint="keqa scenes load, then keqa dataset generate")

@@ -1,16 +1,21 @@
 """Perceived objects from a run's voxels, and their relations.
 
-A voxel is occupied when at least ``store.OCCUPANCY`` of its observations hit a surface in it; it
+A voxel is occupied when at least ``store.OCCUPANCY`` of its observations hit a surface in it. It
 belongs to every category that has at least ``MIN_SHARE`` of its accumulated score (a 5 cm voxel
-often holds two objects: a phone and the table it lies on, a knob and the stove's front). Occupied voxels of one category connect when
-within ``LINK`` voxels of each other along every axis (1, the default, is the 26-neighbourhood: a
-shared face, edge or corner; 2 also bridges a one-voxel gap, which mends surfaces seen at grazing
-angles but merges neighbours such as a row of vases, and measured worse); each connected component of at least
-``min_voxels`` voxels is an object ``Category|pN`` (N numbered from 1 per category, in the order of
-the component's lowest voxel key, so the same memory gives the same ids). Its box is the extent of
-the surface points seen in its voxels (migration 0009 explains why not the voxel bounds; a voxel
-written before that step contributes its bounds), its score the mean share of its voxels' scores
-that its category has, and its voxel count the component's size.
+often holds two objects: a phone and the table it lies on, a knob and the stove's front), unless
+more than ``SEAM_SHARE`` of that category's observations in it lay on a seam between two
+instances of the category (migration 0010): such voxels are left out, which cuts two drawers side
+by side apart (their boxes stop at the last voxel before the seam: up to one voxel short there).
+
+Occupied voxels of one category connect when within ``LINK`` voxels of each other along every
+axis (1, the default, is the 26-neighbourhood: a shared face, edge or corner; 2 also bridges a
+one-voxel gap, which mends surfaces seen at grazing angles but merges neighbours such as a row of
+vases, and measured worse); each connected component of at least ``min_voxels`` voxels is an
+object ``Category|pN`` (N numbered from 1 per category, in the order of the component's lowest
+voxel key, so the same memory gives the same ids). Its box is the extent of the surface points
+seen in its voxels (migration 0009 explains why not the voxel bounds; a voxel written before that
+step contributes its bounds), its score the mean share of its voxels' scores that its category
+has, and its voxel count the component's size.
 
 Relations: keqa.scenes.relations.compute_perceived, the ground truth's query and predicates.
 """
@@ -26,25 +31,27 @@ from keqa.memory.store import OCCUPANCY, Run
 from keqa.scenes import relations
 
 MIN_SHARE = 0.2
+SEAM_SHARE = 0.2
 MIN_VOXELS = 1
 LINK = 1     # voxels: Chebyshev distance within which voxels of a category connect (1: 26-neighbourhood)
 
 _LABELLED = """
     SELECT * FROM (
     SELECT l.i, l.j, l.k, l.category, l.score / sum(l.score) OVER (PARTITION BY l.i, l.j, l.k) AS share,
+           l.seams > %(seam)s * l.observations AS seam,
            coalesce(l.x0, l.i * %(v)s), coalesce(l.y0, l.j * %(v)s), coalesce(l.z0, l.k * %(v)s),
            coalesce(l.x1, (l.i + 1) * %(v)s), coalesce(l.y1, (l.j + 1) * %(v)s), coalesce(l.z1, (l.k + 1) * %(v)s)
       FROM keqa.memory_voxel_labels l
       JOIN keqa.memory_voxels v USING (room_id, run_id, i, j, k)
      WHERE l.room_id = %(room)s AND l.run_id = %(run)s AND v.occupied > 0 AND v.occupied >= %(occ)s * v.seen
-    ) s WHERE share >= %(share)s ORDER BY i, j, k, category"""
+    ) s WHERE share >= %(share)s AND NOT seam ORDER BY i, j, k, category"""
 
 
 def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK) -> list[dict]:
     """Objects from (i, j, k, category, share, x0, y0, z0, x1, y1, z1) rows of labelled voxels."""
     by_category: dict[str, list[tuple]] = {}
     for row in rows:
-        by_category.setdefault(row[3], []).append(row)
+        by_category.setdefault(row[3], []).append(row[:5] + row[6:])   # the seam flag is no longer needed
     objects = []
     for category in sorted(by_category):
         group = by_category[category]
@@ -70,10 +77,13 @@ def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK) -
 
 
 def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int = MIN_VOXELS, link: int = LINK,
-          min_share: float = MIN_SHARE) -> dict:
+          min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
+    # Fresh statistics first: the run's rows all came since autovacuum last looked, and a plan made
+    # on stale ones joined labels to voxels by nested loops over millions of rows.
+    conn.execute("ANALYZE keqa.memory_voxels, keqa.memory_voxel_labels")
     rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel, "occ": occupancy,
-                                    "share": min_share}).fetchall()
+                                    "share": min_share, "seam": seam_share}).fetchall()
     objects = cluster(rows, min_voxels, link)
     with conn.transaction():
         conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",

@@ -75,14 +75,15 @@ _VOXELS = """
 
 _LABELS = """
     INSERT INTO keqa.memory_voxel_labels AS l
-           (room_id, run_id, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1)
+           (room_id, run_id, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams)
     SELECT %(room)s, %(run)s, t.i, t.j, t.k, (%(names)s::text[])[t.c + 1], t.s, 1,
-           t.x0, t.y0, t.z0, t.x1, t.y1, t.z1
+           t.x0, t.y0, t.z0, t.x1, t.y1, t.z1, t.seam
       FROM unnest(%(i)s::int[], %(j)s::int[], %(k)s::int[], %(c)s::int[], %(s)s::real[],
-                  %(x0)s::real[], %(y0)s::real[], %(z0)s::real[], %(x1)s::real[], %(y1)s::real[], %(z1)s::real[])
-           AS t(i, j, k, c, s, x0, y0, z0, x1, y1, z1)
+                  %(x0)s::real[], %(y0)s::real[], %(z0)s::real[], %(x1)s::real[], %(y1)s::real[], %(z1)s::real[],
+                  %(seam)s::int[])
+           AS t(i, j, k, c, s, x0, y0, z0, x1, y1, z1, seam)
     ON CONFLICT (room_id, run_id, i, j, k, category)
-    DO UPDATE SET score = l.score + EXCLUDED.score, observations = l.observations + 1,
+    DO UPDATE SET score = l.score + EXCLUDED.score, observations = l.observations + 1, seams = l.seams + EXCLUDED.seams,
                   x0 = least(l.x0, EXCLUDED.x0), y0 = least(l.y0, EXCLUDED.y0), z0 = least(l.z0, EXCLUDED.z0),
                   x1 = greatest(l.x1, EXCLUDED.x1), y1 = greatest(l.y1, EXCLUDED.y1),
                   z1 = greatest(l.z1, EXCLUDED.z1)"""
@@ -100,6 +101,7 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
     there (a Ctrl-C, a crash) leaves nothing of this frame.
     """
     base = {"room": run.room_id, "run": run.run_id}
+    conn.commit()   # end what the connection had open, so the block below is a transaction, not a savepoint
     with conn.transaction():
         # A frame is consistent without waiting for its WAL to reach disk: a server crash may lose
         # the last frames, never half of one (and their step rows go with them).
@@ -111,7 +113,8 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
             "names": list(categories()), "i": fv.label_keys[:, 0].tolist(), "j": fv.label_keys[:, 1].tolist(),
             "k": fv.label_keys[:, 2].tolist(), "c": fv.label_category.tolist(), "s": fv.label_score.tolist(),
             "x0": lo[:, 0].tolist(), "y0": lo[:, 1].tolist(), "z0": lo[:, 2].tolist(),
-            "x1": hi[:, 0].tolist(), "y1": hi[:, 1].tolist(), "z1": hi[:, 2].tolist()})
+            "x1": hi[:, 0].tolist(), "y1": hi[:, 1].tolist(), "z1": hi[:, 2].tolist(),
+            "seam": fv.label_seam.tolist()})
         conn.execute(_STEP, base | {"step": step, "agent": agent, "x": pose.x, "y": pose.y, "z": pose.z,
                                     "yaw": pose.yaw, "horizon": pose.horizon, "n": len(fv.keys)})
         if before_commit is not None:

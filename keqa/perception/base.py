@@ -35,11 +35,15 @@ class Percept:
 
     ``labels`` (H, W) int16: an index into ``categories()``, or -1 where no object category is seen
     (walls, ceiling, sky, or a pixel the mode is unsure of); ``scores`` (H, W) float32 in [0, 1]:
-    the mode's confidence in that label (0 where the label is -1).
+    the mode's confidence in that label (0 where the label is -1). ``instances`` (H, W) int32, where a
+    mode separates objects (an instance segmenter, the simulator's masks): which pixels belong to one
+    object in this frame, -1 for none; the numbers mean nothing beyond the frame, so memory still
+    clusters objects itself; it only learns where two objects of one category meet (a seam).
     """
 
     labels: np.ndarray
     scores: np.ndarray
+    instances: np.ndarray | None = None
 
     def __post_init__(self):
         if self.labels.shape != self.scores.shape or self.labels.ndim != 2:

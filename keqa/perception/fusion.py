@@ -4,7 +4,10 @@ A frame's contribution to memory, per voxel it touches (each counted once per fr
 - ``seen`` +1 for every voxel a sampled ray passes through (free space) or ends in;
 - ``occupied`` +1 for every voxel a depth pixel ends in (a surface point);
 - per (voxel, category) of labelled pixels: ``observations`` +1, ``score`` + the mean pixel score,
-  and the extent (min/max x, y, z) of those pixels' points, which boxes are made from.
+  the extent (min/max x, y, z) of those pixels' points, which boxes are made from, and ``seams`` +1
+  where one of them lies on a seam: next to a pixel of another instance of the same category (where
+  the perception tells instances apart). Two drawers side by side are one block of Drawer voxels;
+  the seam between them is what lets clustering cut it in two.
 
 Free space is sampled, not traced exactly: every ``free_stride``-th pixel in both directions casts
 a ray, sampled every voxel length from the camera up to one voxel short of the surface it hits
@@ -72,6 +75,7 @@ class FrameVoxels:
     label_score: np.ndarray   # (M,) float32: mean pixel score
     label_lo: np.ndarray      # (M, 3) float32: the points' extent in the voxel
     label_hi: np.ndarray
+    label_seam: np.ndarray    # (M,) int32: 1 where a seam pixel of the category fell in the voxel
 
 
 def _pack(keys: np.ndarray) -> np.ndarray:
@@ -88,6 +92,22 @@ def _unpack(packed: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=8)
 def _intrinsics(width: int, height: int, fov: float) -> Intrinsics:
     return Intrinsics(width, height, fov)    # cached: its pixel rays are computed once
+
+
+def seams(labels: np.ndarray, instances: np.ndarray | None) -> np.ndarray:
+    """(H, W) bool: labelled pixels with a 4-neighbour of the same category but another instance."""
+    out = np.zeros(labels.shape, dtype=bool)
+    if instances is None:
+        return out
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis], b[axis] = slice(0, -1), slice(1, None)
+        a, b = tuple(a), tuple(b)
+        meet = (labels[a] >= 0) & (labels[a] == labels[b]) & (instances[a] != instances[b])
+        out[a] |= meet
+        out[b] |= meet
+    return out
 
 
 def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
@@ -122,6 +142,7 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     labels = percept.labels[surface]
     scores = percept.scores[surface]
     keep = labels >= 0
+    seam = seams(percept.labels, percept.instances)[surface][keep]
     lp, lc, ls = points[keep], labels[keep].astype(np.int64), scores[keep]
     voxel_index = np.searchsorted(hit_u, hit[keep])       # small ints, so (voxel, category) packs
     pair_u, inverse = np.unique(voxel_index * 4096 + lc, return_inverse=True)
@@ -129,6 +150,7 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     n = len(pair_u)
     count = np.bincount(inverse, minlength=n)
     score = np.bincount(inverse, weights=ls, minlength=n) / np.maximum(count, 1)
+    on_seam = (np.bincount(inverse, weights=seam, minlength=n) > 0).astype(np.int32)
     order = np.argsort(inverse, kind="stable")
     starts = np.searchsorted(inverse[order], np.arange(n))
     sorted_points = lp[order]
@@ -137,4 +159,4 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     uk, uc = hit_u[pair_u // 4096], pair_u % 4096
     return FrameVoxels(keys=_unpack(all_u), occupied=occupied, label_keys=_unpack(uk),
                        label_category=uc.astype(np.int16), label_score=score.astype(np.float32),
-                       label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32))
+                       label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32), label_seam=on_seam)

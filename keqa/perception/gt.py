@@ -16,10 +16,13 @@ class GtPerception(Perception):
     def perceive(self, event) -> Percept:
         depth = np.asarray(event.depth_frame)
         labels = np.full(depth.shape, -1, dtype=np.int16)
+        instances = np.full(depth.shape, -1, dtype=np.int32)
         kinds = {o["objectId"]: o["objectType"] for o in event.metadata.get("objects", [])}
-        for object_id, mask in (event.instance_masks or {}).items():
+        for n, (object_id, mask) in enumerate(sorted((event.instance_masks or {}).items())):
             category = kinds.get(object_id) or object_id.split("|", 1)[0]  # ai2thor ids start with the type
             index = self._index.get(category)
             if index is not None:
-                labels[np.asarray(mask, dtype=bool)] = index
-        return Percept(labels=labels, scores=(labels >= 0).astype(np.float32))
+                mask = np.asarray(mask, dtype=bool)
+                labels[mask] = index
+                instances[mask] = n       # a number for this frame only: no object id goes on
+        return Percept(labels=labels, scores=(labels >= 0).astype(np.float32), instances=instances)

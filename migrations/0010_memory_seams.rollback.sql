@@ -1,0 +1,1 @@
+ALTER TABLE keqa.memory_voxel_labels DROP COLUMN seams;

@@ -1,0 +1,91 @@
+"""Perception (gt mode) and back-projection into memory: real rooms, the real simulator, real
+PostgreSQL."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import psycopg
+import pytest
+
+from conftest import load_rooms
+from keqa.errors import BadInput, KeqaError
+from keqa.perception import categories, make_perception
+
+ROOM = "FloorPlan28_v0"
+
+
+@pytest.fixture(scope="module")
+def url(db_url):
+    load_rooms(db_url, [28], 1)
+    return db_url
+
+
+@pytest.fixture(scope="module")
+def sim(url):
+    from keqa.env import make_controller
+
+    c = make_controller(scene=ROOM, width=300, height=300, fieldOfView=90, database_url=url)
+    yield c
+    c.stop()
+
+
+def _look(c, yaw, horizon):
+    p = c.last_event.metadata["agent"]["position"]
+    return c.step(action="Teleport", position=p, rotation={"x": 0, "y": yaw, "z": 0}, horizon=horizon)
+
+
+def test_gt_labels_every_object_pixel_with_its_category_and_nothing_else(sim):
+    event = _look(sim, 90, 30)
+    percept = make_perception("gt").perceive(event)
+    kinds = {o["objectId"]: o["objectType"] for o in event.metadata["objects"]}
+    names = np.array([*categories(), ""], dtype=object)[percept.labels]
+    assert percept.labels.shape == event.depth_frame.shape and percept.labels.dtype == np.int16
+    for object_id, mask in event.instance_masks.items():
+        expected = kinds.get(object_id, "")   # walls and ceiling are no object category
+        assert set(names[mask]) == {expected}, object_id
+    assert ((percept.scores == 1) == (percept.labels >= 0)).all()
+
+
+def test_modes_not_written_yet_and_unknown_ones_are_clear_errors():
+    for mode in ("noisy", "learned"):
+        if importlib.util.find_spec(f"keqa.perception.{mode}") is None:   # until its module lands
+            with pytest.raises(KeqaError, match="not available yet"):
+                make_perception(mode)
+    with pytest.raises(BadInput, match="unknown perception mode 'mask-rcnn'"):
+        make_perception("mask-rcnn")
+
+
+def test_fusing_a_look_around_and_clustering_recovers_the_objects_in_view(sim, url):
+    """Twelve frames from the start (4 yaws x 3 horizons) into a memory run: every pickupable object
+    seen well (at least 150 pixels in some frame) comes back as a perceived object of its category
+    whose box is within 3 cm of its ground-truth box on every side."""
+    from keqa.memory import objects, store
+    from keqa.perception.fusion import Pose, frame_voxels
+
+    sense = make_perception("gt")
+    seen_well: set[str] = set()
+    with psycopg.connect(url) as conn:
+        run = store.create_run(conn, ROOM, {"voxel": 0.05})
+        for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
+            event = _look(sim, yaw, horizon)
+            seen_well |= {o for o, m in event.instance_masks.items() if m.sum() >= 150}
+            store.write_frame(conn, run, step, Pose.of(event), frame_voxels(event, sense.perceive(event)))
+        built = objects.build(conn, run)
+        assert built["objects"] > 10 and built["relations"] > 0
+        truth = {oid: (cat, np.array(box).reshape(2, 3)) for oid, cat, box in conn.execute(
+            """SELECT object_id, category, ARRAY[cube_ll_coord(box, 1), cube_ll_coord(box, 2), cube_ll_coord(box, 3),
+                      cube_ur_coord(box, 1), cube_ur_coord(box, 2), cube_ur_coord(box, 3)]
+                 FROM keqa.scene_objects WHERE room_id = %s AND pickupable""", (ROOM,))}
+        perceived = [(cat, np.array(box).reshape(2, 3)) for cat, box in conn.execute(
+            """SELECT category, ARRAY[cube_ll_coord(box, 1), cube_ll_coord(box, 2), cube_ll_coord(box, 3),
+                      cube_ur_coord(box, 1), cube_ur_coord(box, 2), cube_ur_coord(box, 3)]
+                 FROM keqa.perceived_objects WHERE run_id = %s""", (run.run_id,))]
+        ids = conn.execute("SELECT object_id FROM keqa.perceived_objects WHERE run_id = %s", (run.run_id,)).fetchall()
+    assert all("|p" in oid for (oid,) in ids)            # memory's own ids, no simulator ids
+    wanted = [oid for oid in seen_well if oid in truth]
+    assert len(wanted) >= 5
+    recovered = [oid for oid in wanted
+                 if any(cat == truth[oid][0] and np.abs(box - truth[oid][1]).max() <= 0.03 for cat, box in perceived)]
+    assert len(recovered) >= 0.8 * len(wanted), sorted(set(wanted) - set(recovered))
