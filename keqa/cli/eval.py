@@ -79,3 +79,42 @@ def paraphrases(
         for miss in report["misses"]:
             console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim](canonical: {miss['canonical']})[/dim]",
                           highlight=False)
+
+
+@app.command()
+def memory(
+    perception: str = typer.Option("gt", "--perception", help="Perception mode: gt, noisy, learned."),
+    rooms: int = typer.Option(10, "--rooms", min=1, help="Test rooms to scan (every test FloorPlan once per 20)."),
+    voxel: float = typer.Option(0.05, "--voxel", help="Voxel size in metres."),
+    rescan: bool = typer.Option(False, "--rescan", help="Scan again even where a finished scan exists."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Reconstruction after a full scan: object precision/recall, relation F1, answer accuracy of the
+    ground-truth programs on the memory."""
+    from tqdm import tqdm
+
+    from keqa.eval.memory import evaluate
+    from keqa.perception.fusion import check_voxel
+
+    check_voxel(voxel)
+    bar = None if quiet or as_json else tqdm(total=rooms, desc="rooms", unit="room")
+    with connect() as conn:
+        report = evaluate(conn, perception, rooms, voxel, rescan,
+                          progress=(lambda *_: bar.update(1)) if bar is not None else None)
+    if bar is not None:
+        bar.close()
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731
+    console.print(f"{report['rooms']} test rooms, perception {perception}, voxel {voxel} m, full scan")
+    console.print(f"objects: precision {fmt(report['object_precision'])}, recall {fmt(report['object_recall'])} "
+                  f"({report['objects']['matched']} matched of {report['objects']['perceived']} perceived, "
+                  f"{report['objects']['truth']} in the ground truth)")
+    console.print(f"relations: precision {fmt(report['relation_precision'])}, recall {fmt(report['relation_recall'])}, "
+                  f"F1 {fmt(report['relation_f1'])}")
+    acc = report["answer_accuracy"]
+    console.print(f"answers of the ground-truth programs on memory: {acc['all']:.1f}% of {report['questions']} ("
+                  + ", ".join(f"{t} {acc[t]:.1f}%" for t in QUESTION_TYPES if t in acc)
+                  + f"); first question per room and subset {report['answer_accuracy_first_per_room']:.1f}%")
