@@ -381,10 +381,11 @@ class Controller:
         # ai2thor's objects list: the room's objects, not the walls and ceiling keqa adds
         self._entries_objects = [i for i, o in enumerate(objects) if o.category not in ("Wall", "Ceiling")]
         self._entry_index = {objects[i].object_id: k for k, i in enumerate(self._entries_objects)}
-        self._entry_cache: dict[frozenset, list[dict]] = {}
+        self._entry_cache: dict[frozenset, tuple] = {}
 
-    def _entries(self) -> list[dict]:
-        """The static part of metadata['objects'] in the current open/closed state."""
+    def _entries(self) -> tuple[list[dict], np.ndarray, np.ndarray]:
+        """The static part of metadata['objects'] in the current open/closed state, with the
+        entries' box centres and object indices (for visibility and distance)."""
         if self.open_ids not in self._entry_cache:
             shifts = object_shifts(self.room, self.open_ids)
             children: dict[str, list[str]] = {}
@@ -408,9 +409,9 @@ class Controller:
                     "pickupable": o.pickupable, "receptacle": o.object_id in children or has_inside(o),
                     "parentReceptacles": [o.parent_id] if o.parent_id else None,
                     "receptacleObjectIds": children.get(o.object_id),
-                    "_centre": box.mean(axis=0), "_index": i,
                 })
-            self._entry_cache[self.open_ids] = out
+            centres = np.array([_centre(e) for e in out]).reshape(-1, 3)
+            self._entry_cache[self.open_ids] = out, centres, np.array(self._entries_objects, dtype=int)
         return self._entry_cache[self.open_ids]
 
     def _set_open(self, object_id: str, is_open: bool) -> None:
@@ -481,13 +482,9 @@ class Controller:
         near = view.depth * self.intrinsics.ray_lengths <= self.visibility_distance
         visible = np.bincount(index[near & (index >= 0)], minlength=n) > 0
         cam = c2w[:3, 3]
-        objects = []
-        for e in self._entries():
-            e = dict(e)
-            centre, i = e.pop("_centre"), e.pop("_index")
-            e["visible"] = bool(visible[i])
-            e["distance"] = float(np.linalg.norm(centre - cam))
-            objects.append(e)
+        entries, centres, indices = self._entries()
+        distance = np.linalg.norm(centres - cam, axis=1).tolist()
+        objects = [{**e, "visible": v, "distance": d} for e, v, d in zip(entries, visible[indices].tolist(), distance)]
         metadata = {
             "agent": {"position": _xyz(agent.position), "rotation": _xyz([0.0, agent.yaw, 0.0]),
                       "cameraHorizon": float(agent.horizon), "isStanding": True},
@@ -504,6 +501,11 @@ class Controller:
 
     def _wrap(self, agent_id: int) -> Event | MultiAgentEvent:
         return self._events[0] if self.agent_count == 1 else MultiAgentEvent(agent_id, list(self._events))
+
+
+def _centre(entry: dict) -> list[float]:
+    c = entry["axisAlignedBoundingBox"]["center"]
+    return [c["x"], c["y"], c["z"]]
 
 
 def _aabb_corners(box: np.ndarray) -> np.ndarray:
