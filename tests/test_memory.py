@@ -157,3 +157,15 @@ def test_cli_show_and_list_a_finished_run(url, full):
     assert f'"run": {full[0]}' in out.stdout and '"status": "done"' in out.stdout
     out = _keqa("memory", "list", "--json")
     assert out.returncode == 0 and f'"run": {full[0]}' in out.stdout
+
+
+def test_eval_matches_the_scan_to_the_ground_truth(url, full):
+    """The reconstruction figures of the bathroom's scan: most of what it could see is matched."""
+    from keqa.eval import memory as ev
+    from keqa.memory import store
+
+    with psycopg.connect(url) as conn:
+        report = ev.summary([ev.room_report(conn, store.get_run(conn, full[0]))])
+    assert report["object_precision"] >= 0.8 and report["object_recall_visible"] >= 0.8, report
+    assert 0 < report["relation_f1"] <= 1
+    assert report["objects"]["truth_visible"] <= report["objects"]["truth"]

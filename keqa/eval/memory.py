@@ -18,7 +18,14 @@ scan (``keqa.memory.scan``; a finished scan of the room with the same settings i
   answer; accuracy over all of them, by type, and over the first question of each room and
   subset (the paper's population).
 
-Totals are summed over rooms (micro averages).
+A finished scan of the room with the same perception and voxel size is reused (``--rescan``
+scans again); its objects and relations are rebuilt from its voxels first.
+
+Totals are summed over rooms (micro averages). Beside them, the same recalls over what the scan
+could see: the ground-truth objects with at least ``VISIBLE_PIXELS`` pixels in some frame of the
+scan's plan (replayed in the simulator for this count only; memory never gets object ids), and the
+relations between two such objects. The gap between the two says how much is lost to what the
+simulator hides (objects inside a counter's box, under a bed's headboard box) rather than to memory.
 """
 
 from __future__ import annotations
@@ -29,11 +36,12 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from keqa.errors import BadInput, KeqaError
+from keqa.memory import objects, store
 from keqa.memory import scan as scanning
-from keqa.memory import store
 from keqa.synth import executor
 
 MIN_MATCH = 0.10
+VISIBLE_PIXELS = 20
 
 
 def test_rooms(conn, n: int) -> list[str]:
@@ -88,8 +96,26 @@ def _same(a, b) -> bool:
     return a == b
 
 
+def visible_objects(run: store.Run) -> set[str]:
+    """Objects with at least VISIBLE_PIXELS pixels in some frame of the run's scan plan."""
+    from keqa.env import make_controller
+
+    st = run.settings
+    controller = make_controller(scene=run.room_id, width=st["width"], height=st["height"], fieldOfView=st["fov"])
+    try:
+        seen, is_open = set(), None
+        for shot in scanning.plan(controller, st["spacing"]):
+            event = scanning._shoot(controller, shot, is_open)
+            is_open = shot.open
+            seen |= {oid for oid, mask in event.instance_masks.items() if mask.sum() >= VISIBLE_PIXELS}
+        return seen
+    finally:
+        controller.stop()
+
+
 def room_report(conn, run: store.Run) -> dict:
     room = run.room_id
+    visible = visible_objects(run)
     truth = _objects(conn, "keqa.scene_objects", (room,))
     perceived = _objects(conn, "keqa.perceived_objects", (room, run.run_id))
     pairs = match(perceived, truth)
@@ -108,7 +134,12 @@ def room_report(conn, run: store.Run) -> dict:
         except KeqaError:
             got = None
         answers.append((subset, qid, qtype, _same(got, answer)))
+    matched_truth = set(pairs.values())
+    gt_visible_rel = {(s, r, o) for s, r, o in gt_rel if s in visible and o in visible}
+    right_visible = sum((pairs.get(s), r, pairs.get(o)) in gt_visible_rel for s, r, o in p_rel)
     return {"room": room, "run": run.run_id, "perceived": len(perceived), "truth": len(truth), "matched": len(pairs),
+            "truth_visible": len(visible & set(truth)), "matched_visible": len(matched_truth & visible),
+            "truth_relations_visible": len(gt_visible_rel), "right_relations_visible": right_visible,
             "perceived_relations": len(p_rel), "truth_relations": len(gt_rel), "right_relations": right_rel,
             "answers": answers, "missed_categories": dict(missed.most_common(5))}
 
@@ -120,7 +151,8 @@ def _ratio(a, b):
 def summary(rooms: list[dict]) -> dict:
     tot = Counter()
     for r in rooms:
-        for k in ("perceived", "truth", "matched", "perceived_relations", "truth_relations", "right_relations"):
+        for k in ("perceived", "truth", "matched", "perceived_relations", "truth_relations", "right_relations",
+                  "truth_visible", "matched_visible", "truth_relations_visible", "right_relations_visible"):
             tot[k] += r[k]
     p, rc = _ratio(tot["matched"], tot["perceived"]), _ratio(tot["matched"], tot["truth"])
     rp, rr = _ratio(tot["right_relations"], tot["perceived_relations"]), _ratio(tot["right_relations"], tot["truth_relations"])
@@ -137,6 +169,8 @@ def summary(rooms: list[dict]) -> dict:
     return {"rooms": len(rooms), "objects": dict(tot), "object_precision": p, "object_recall": rc,
             "relation_precision": rp, "relation_recall": rr,
             "relation_f1": 2 * rp * rr / (rp + rr) if rp and rr else 0.0,
+            "object_recall_visible": _ratio(tot["matched_visible"], tot["truth_visible"]),
+            "relation_recall_visible": _ratio(tot["right_relations_visible"], tot["truth_relations_visible"]),
             "answer_accuracy": acc, "answer_accuracy_first_per_room": 100.0 * sum(first) / len(first) if first else None,
             "questions": len(by_type["all"])}
 
@@ -158,6 +192,8 @@ def evaluate(conn, perception: str = "gt", rooms: int = 10, voxel: float = 0.05,
         run = None if rescan else _finished_run(conn, room, perception, voxel)
         if run is None:
             run, _ = scanning.scan(conn, room, perception=perception, voxel=voxel)
+        else:
+            objects.build(conn, run)     # a stored scan's voxels, clustered by the current code
         reports.append(room_report(conn, run))
         if progress is not None:
             progress(n + 1, len(chosen), reports[-1])

@@ -50,8 +50,13 @@ PARENTS = f"""
 
 # Each predicate runs only where its cheap necessary condition holds (nested CASEs keep that order).
 # One query for both graphs: the ground truth's objects, and a memory run's perceived objects
-# (keqa.memory.objects), whose relations must come from the very same predicates.
-def _relations(table: str, into: str, run: str = "") -> str:
+# (keqa.memory.objects), whose relations must come from the very same predicates. ``gap``: how far
+# above B's top A's bottom must be for 'above' (0 for the ground truth). A perceived box's bottom is
+# where its object stops being visible, so an object resting on a surface reads as touching it
+# exactly, while in the ground truth most resting objects sink a few millimetres into their support
+# (80% of the 'on' pairs of the FloorPlan2* rooms' variant 0 are not 'above'); memory asks for a
+# clear gap (PERCEIVED_GAP) before it calls one 'above' the other.
+def _relations(table: str, into: str, run: str = "", gap: str = "0") -> str:
     return f"""
     INSERT INTO {into}
     WITH o AS MATERIALIZED ({_OBJECTS.format(table=table)} AND NOT c.structural)
@@ -63,16 +68,18 @@ def _relations(table: str, into: str, run: str = "") -> str:
            (CASE WHEN a.kind IS NOT NULL AND {_HOLDS}
                  THEN CASE WHEN keqa.box_supported_by(b.box, a.box)
                            THEN CASE a.kind WHEN 'in' THEN 'contain' ELSE 'holding' END END END),
-           (CASE WHEN b.y1 <= a.y0 THEN CASE WHEN keqa.box_above(a.box, b.box) THEN 'above' END END),
-           (CASE WHEN a.y1 <= b.y0 THEN CASE WHEN keqa.box_below(a.box, b.box) THEN 'below' END END),
+           (CASE WHEN b.y1 + {gap} <= a.y0 THEN CASE WHEN keqa.box_above(a.box, b.box) THEN 'above' END END),
+           (CASE WHEN a.y1 + {gap} <= b.y0 THEN CASE WHEN keqa.box_below(a.box, b.box) THEN 'below' END END),
            (CASE WHEN keqa.box_near(a.box, b.box) THEN 'near' END)) r(relation)
      WHERE r.relation IS NOT NULL"""
 
 
 RELATIONS = _relations("keqa.scene_objects", "keqa.scene_relations (room_id, subject_id, relation, object_id)")
+PERCEIVED_GAP = 0.01
 PERCEIVED_RELATIONS = _relations(
     "(SELECT * FROM keqa.perceived_objects WHERE run_id = %(run)s)",
-    "keqa.perceived_relations (room_id, run_id, subject_id, relation, object_id)", "%(run)s::bigint, ")
+    "keqa.perceived_relations (room_id, run_id, subject_id, relation, object_id)", "%(run)s::bigint, ",
+    gap="%(gap)s")
 
 
 def compute_parents(conn, rooms: list[str]) -> None:
@@ -89,7 +96,8 @@ def compute(conn, rooms: list[str]) -> int:
 def compute_perceived(conn, room: str, run: int) -> int:
     """Replace the perceived relations of memory run ``run`` with those its objects' boxes imply."""
     conn.execute("DELETE FROM keqa.perceived_relations WHERE room_id = %s AND run_id = %s", (room, run))
-    return conn.execute(PERCEIVED_RELATIONS, {"rooms": [room], "run": run, "cut": THRESHOLD}).rowcount
+    return conn.execute(PERCEIVED_RELATIONS, {"rooms": [room], "run": run, "cut": THRESHOLD,
+                                              "gap": PERCEIVED_GAP}).rowcount
 
 
 def parent_agreement(conn, rooms: list[str] | None = None) -> dict[str, dict]:

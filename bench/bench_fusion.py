@@ -1,0 +1,106 @@
+"""Benchmark of memory fusion: the time to fuse one 300x300 frame into PostgreSQL memory, and the
+throughput of a full scan.
+
+    python bench/bench_fusion.py [--room FloorPlan28_v3] [--frames 60] [--voxel 0.05] [--scan] [--json]
+
+The frames are the first ``--frames`` shots of the room's full-scan plan (keqa.memory.scan),
+rendered by keqa's simulator and labelled by gt perception, fused into a new run of the keqa
+database in order, as a scan does. Per frame: perception, back-projection and numpy aggregation
+(``numpy``), the batched upserts, the step row and the commit (``db``, one transaction), and both
+(``fuse``); rows upserted per frame. Rendering is not counted (bench/bench_env.py measures it).
+``--scan`` then times a whole scan of the room (render + fuse + objects + relations): frames per
+second. Benchmark runs are deleted afterwards. One BLAS thread, as a scan runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from keqa.db import connect
+from keqa.env import make_controller
+from keqa.memory import scan as scanning, store
+from keqa.perception import make_perception
+from keqa.perception.fusion import DEFAULT_FREE_STRIDE, Pose, frame_voxels
+from latency import summary  # bench/latency.py, beside this script
+
+
+def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
+    controller = make_controller(scene=room, width=scanning.WIDTH, height=scanning.HEIGHT, fieldOfView=scanning.FOV)
+    shots = scanning.plan(controller)[:frames]
+    events, is_open = [], None
+    for shot in shots:                          # rendered first: only fusion is timed
+        events.append(scanning._shoot(controller, shot, is_open))
+        is_open = shot.open
+    controller.stop()
+    sense = make_perception("gt")
+    run = store.create_run(conn, room, {"kind": "bench", "voxel": voxel})
+    numpy_ms, db_ms, rows = [], [], []
+    try:
+        for step, event in enumerate(events):
+            t0 = time.perf_counter()
+            fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE)
+            t1 = time.perf_counter()
+            store.write_frame(conn, run, step, Pose.of(event), fv)
+            t2 = time.perf_counter()
+            numpy_ms.append(1000 * (t1 - t0))
+            db_ms.append(1000 * (t2 - t1))
+            rows.append((len(fv.keys), int(fv.occupied.sum()), len(fv.label_keys)))
+    finally:
+        conn.execute("DELETE FROM keqa.memory_runs WHERE run_id = %s", (run.run_id,))
+        conn.commit()
+    r = np.array(rows)
+    return {"room": room, "frames": len(events), "size": f"{scanning.WIDTH}x{scanning.HEIGHT}", "voxel": voxel,
+            "numpy": summary(numpy_ms), "db": summary(db_ms),
+            "fuse": summary([a + b for a, b in zip(numpy_ms, db_ms)]),
+            "rows_per_frame": {"voxels": int(np.median(r[:, 0])), "of_them_occupied": int(np.median(r[:, 1])),
+                               "labels": int(np.median(r[:, 2]))}}
+
+
+def full_scan(conn, room: str, voxel: float) -> dict:
+    t0 = time.perf_counter()
+    run, built = scanning.scan(conn, room, voxel=voxel)
+    seconds = time.perf_counter() - t0
+    conn.execute("DELETE FROM keqa.memory_runs WHERE run_id = %s", (run.run_id,))
+    conn.commit()
+    return {"frames": built["steps"], "seconds": round(seconds, 1), "frames_per_second": round(built["steps"] / seconds, 2),
+            "objects": built["objects"], "relations": built["relations"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--room", default="FloorPlan28_v3")
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--voxel", type=float, default=0.05)
+    ap.add_argument("--scan", action="store_true", help="also time a full scan of the room")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    threadpool_limits(1, user_api="blas")
+    with connect() as conn:
+        report = {"fusion": fuse_frames(conn, args.room, args.frames, args.voxel)}
+        if args.scan:
+            report["scan"] = full_scan(conn, args.room, args.voxel)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    f = report["fusion"]
+    print(f"fusing one {f['size']} frame into PostgreSQL memory ({f['room']}, {f['frames']} frames of its scan, "
+          f"{f['voxel']} m voxels; target 50 ms):")
+    for key, label in (("numpy", "perception + back-projection + aggregation"), ("db", "upserts + commit"),
+                       ("fuse", "total")):
+        print(f"  {label:<45} median {f[key]['median_ms']:7.1f} ms   p99 {f[key]['p99_ms']:7.1f} ms")
+    rows = f["rows_per_frame"]
+    print(f"  rows per frame (median): {rows['voxels']:,} voxels ({rows['of_them_occupied']:,} occupied, "
+          f"the rest free space), {rows['labels']:,} labels")
+    if "scan" in report:
+        s = report["scan"]
+        print(f"full scan: {s['frames']} frames in {s['seconds']} s ({s['frames_per_second']} frames/s), "
+              f"{s['objects']} objects, {s['relations']} relations")
+
+
+if __name__ == "__main__":
+    main()
