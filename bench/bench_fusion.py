@@ -25,7 +25,7 @@ from keqa.db import connect
 from keqa.env import make_controller
 from keqa.memory import scan as scanning, store
 from keqa.perception import make_perception
-from keqa.perception.fusion import DEFAULT_FREE_STRIDE, Pose, frame_voxels
+from keqa.perception.fusion import DEFAULT_FREE_LATTICE, DEFAULT_FREE_STRIDE, Pose, frame_voxels
 from latency import summary  # bench/latency.py, beside this script
 
 
@@ -43,7 +43,7 @@ def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
     try:
         for step, event in enumerate(events):
             t0 = time.perf_counter()
-            fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE)
+            fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE, DEFAULT_FREE_LATTICE)
             t1 = time.perf_counter()
             store.write_frame(conn, run, step, Pose.of(event), fv)
             t2 = time.perf_counter()

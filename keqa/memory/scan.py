@@ -25,7 +25,8 @@ import numpy as np
 from keqa.errors import KeqaError
 from keqa.memory import objects, store
 from keqa.perception import make_perception
-from keqa.perception.fusion import DEFAULT_FREE_STRIDE, DEFAULT_VOXEL, Pose, check_voxel, frame_voxels
+from keqa.perception.fusion import (DEFAULT_FREE_LATTICE, DEFAULT_FREE_STRIDE, DEFAULT_VOXEL, Pose, check_voxel,
+                                   frame_voxels)
 
 SPACING = 1.0
 YAWS = (0.0, 90.0, 180.0, 270.0)
@@ -139,8 +140,8 @@ def scan(conn, room: str | None = None, perception: str = "gt", voxel: float = D
         if room is None:
             raise KeqaError("a scan needs --scene ROOM, or --resume RUN")
         settings = {"kind": "full_scan", "perception": {"mode": perception}, "voxel": check_voxel(voxel),
-                    "free_stride": DEFAULT_FREE_STRIDE, "spacing": spacing, "width": WIDTH, "height": HEIGHT,
-                    "fov": FOV}
+                    "free_stride": DEFAULT_FREE_STRIDE, "free_lattice": DEFAULT_FREE_LATTICE, "spacing": spacing,
+                    "width": WIDTH, "height": HEIGHT, "fov": FOV}
     sense = make_perception(settings["perception"]["mode"])
     controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
                                  fieldOfView=settings["fov"])
@@ -157,7 +158,8 @@ def scan(conn, room: str | None = None, perception: str = "gt", voxel: float = D
                 shot = shots[step]
                 event = _shoot(controller, shot, is_open)
                 is_open = shot.open
-                fv = frame_voxels(event, sense.perceive(event), settings["voxel"], settings["free_stride"])
+                fv = frame_voxels(event, sense.perceive(event), settings["voxel"], settings["free_stride"],
+                                  settings.get("free_lattice", 1))   # runs made before lattices: every free voxel
                 store.write_frame(conn, run, step, Pose.of(event), fv, before_commit=before_commit)
                 if progress is not None:
                     progress(step + 1, len(shots))

@@ -14,7 +14,10 @@ a ray, sampled every voxel length from the camera up to one voxel short of the s
 (so a surface's own voxel is never called free). At the 5 cm default and stride 12 that is 625
 rays a 300x300 frame: near the camera they overlap and cover most voxels; 3 m away they are
 ~25 cm apart, which the many frames of a scan fill in, and enough for a planner's "has this region
-been seen". (Free-space rows are most of a frame's upserts: a finer stride costs write time.)
+been seen". Of the free voxels sampled, only those on a lattice of every ``free_lattice``-th voxel
+along each axis are written (2: one voxel in 8): free space is most of a frame's rows, and rows
+are what an upsert costs, so a planner reads free space at 10 cm while surfaces keep 5 cm.
+(A surface voxel off the lattice still counts every frame that saw it, as ``seen``.)
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from keqa.perception.base import Percept
 
 DEFAULT_VOXEL = 0.05
 DEFAULT_FREE_STRIDE = 12
+DEFAULT_FREE_LATTICE = 2
 MAX_RANGE = 10.0           # metres: depth beyond this (or none) is no surface
 # Voxel keys pack into one int64: 21 bits per axis, offset so negative indices stay positive.
 _BITS, _OFFSET = 21, 1 << 20
@@ -111,7 +115,7 @@ def seams(labels: np.ndarray, instances: np.ndarray | None) -> np.ndarray:
 
 
 def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
-                 free_stride: int = DEFAULT_FREE_STRIDE) -> FrameVoxels:
+                 free_stride: int = DEFAULT_FREE_STRIDE, free_lattice: int = DEFAULT_FREE_LATTICE) -> FrameVoxels:
     depth = np.asarray(event.depth_frame, dtype=np.float64)
     h, w = depth.shape
     intr = _intrinsics(w, h, float(event.metadata.get("fov", DEFAULT_FOV)))
@@ -132,7 +136,10 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     along = steps[None, :] < (length - voxel)[:, None]
     ray, step = np.nonzero(along)
     free_points = origin + span[ray] * (steps[step] / length[ray])[:, None]
-    free = _pack(np.floor(free_points / voxel).astype(np.int64))
+    free_keys = np.floor(free_points / voxel).astype(np.int64)
+    if free_lattice > 1:
+        free_keys = free_keys[(free_keys % free_lattice == 0).all(axis=1)]
+    free = _pack(free_keys)
 
     hit_u = np.unique(hit)
     all_u = np.union1d(hit_u, free)
