@@ -33,3 +33,32 @@ def synth(
     made = checkpoint.made
     console.print(f"trained {model} on {made['examples']:,} questions, {made['epochs']} epochs, seed {made['seed']}, "
                   f"in {made['seconds']:.0f} s; wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+
+@app.command()
+def segmentation(
+    frames: int = typer.Option(None, "--frames", min=1, help="Frames to render from the training rooms "
+                               "(default 2400: 8 views of each of 300 rooms)."),
+    epochs: int = typer.Option(None, "--epochs", min=1, help="Passes over the frames (default 4)."),
+    seed: int = typer.Option(0, "--seed", help="Seeds the rooms, poses, lighting and the weights."),
+    size: int = typer.Option(None, "--size", help="Network input width and height in pixels (default 96; "
+                             "a multiple of 16)."),
+    out: Path = typer.Option(None, "--out", help="Where to write the checkpoint (default: models/segmentation.pt "
+                             "in keqa's home, which keqa then uses instead of the shipped one)."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Render the frames anew instead of reading the "
+                                  "ones cached under keqa's home."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+) -> None:
+    """Train the learned perception's segmentation network on frames rendered from the training rooms."""
+    from keqa.perception import segnet, train
+
+    size = segnet.check_size(size or train.DEFAULT_SIZE)     # before the database: a bad size says so at once
+    with connect() as conn:
+        checkpoint = train.train(conn, frames=frames or train.DEFAULT_FRAMES, epochs=epochs or train.DEFAULT_EPOCHS,
+                                 seed=seed, size=size, cache=not no_cache, progress=not quiet)
+    path = checkpoint.save(out or segnet.trained_path())
+    made = checkpoint.made
+    console.print(f"trained segmentation on {made['frames']:,} frames of {made['rooms']} training rooms, "
+                  f"{made['epochs']} epochs, seed {made['seed']}, {made['size']}px, in {made['seconds']:.0f} s "
+                  f"(rendering {made['render_seconds']:.0f} s); wrote {path} ({path.stat().st_size / 1e6:.1f} MB)",
+                  highlight=False)
