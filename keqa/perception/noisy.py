@@ -8,7 +8,8 @@ one of the ``CONFUSABLE`` categories whose typical box volume is nearest its own
 mistakes a mug for a cup rather than for a bed; ``'random'``: any other category); its mask is
 eroded by ``erode`` or bloated by ``dilate`` pixels (city-block). Bloated masks are painted far to
 near, so a nearer object's bloat covers a farther one, as at real occlusion boundaries. Every
-labelled pixel's score is 1 - |N(0, score_noise)|, clipped to [0, 1].
+labelled pixel's score is 1 - |N(0, score_noise)|, clipped to [0, 1]. Instances keep their
+per-frame numbers (as the gt mode's), over the corrupted masks: a noisy instance segmenter.
 
 The draws are keyed by the seed, the frame (a hash of its depth image) and the object, so the same
 seed and frame give the same output whatever was perceived before, and two views of one object
@@ -116,27 +117,31 @@ class NoisyPerception(Perception):
         frame_key = int.from_bytes(hashlib.blake2b(np.ascontiguousarray(depth).tobytes(), digest_size=8).digest(), "big")
         labels = np.full(depth.shape, -1, dtype=np.int16)
         kinds = {o["objectId"]: o["objectType"] for o in event.metadata.get("objects", [])}
-        instances = []
-        for object_id, mask in (event.instance_masks or {}).items():
+        numbers = np.full(depth.shape, -1, dtype=np.int32)
+        found = []
+        # numbered as the gt mode numbers them, so that with every rate 0 the two agree exactly
+        for n, (object_id, mask) in enumerate(sorted((event.instance_masks or {}).items())):
             category = kinds.get(object_id) or object_id.split("|", 1)[0]  # as the gt mode reads it
             index = self._index.get(category)
             if index is None:
                 continue
             mask = np.asarray(mask, dtype=bool)
             if mask.any():
-                instances.append((float(depth[mask].mean()), object_id, index, mask))
-        instances.sort(key=lambda t: (-t[0], t[1]))          # far to near: nearer bloat wins
-        for _, object_id, index, mask in instances:
+                found.append((float(depth[mask].mean()), object_id, n, index, mask))
+        found.sort(key=lambda t: (-t[0], t[1]))          # far to near: nearer bloat wins
+        for _, object_id, n, index, mask in found:
             rng = np.random.default_rng([self.seed, frame_key, zlib.crc32(object_id.encode())])
             if rng.random() < self.miss:
                 continue
             if rng.random() < self.false_label:
                 index = self._confuse(index, rng)
-            labels[self._morph(mask)] = index
+            mask = self._morph(mask)
+            labels[mask] = index
+            numbers[mask] = n
         labelled = labels >= 0
         scores = labelled.astype(np.float32)
         if self.score_noise:
             rng = np.random.default_rng([self.seed, frame_key])
             noise = np.abs(rng.normal(0.0, self.score_noise, size=depth.shape)).astype(np.float32)
             scores = np.where(labelled, np.clip(1.0 - noise, 0.0, 1.0), 0.0).astype(np.float32)
-        return Percept(labels=labels, scores=scores)
+        return Percept(labels=labels, scores=scores, instances=numbers)
