@@ -118,3 +118,38 @@ def memory(
     console.print(f"answers of the ground-truth programs on memory: {acc['all']:.1f}% of {report['questions']} ("
                   + ", ".join(f"{t} {acc[t]:.1f}%" for t in QUESTION_TYPES if t in acc)
                   + f"); first question per room and subset {report['answer_accuracy_first_per_room']:.1f}%")
+
+
+@app.command()
+def segmentation(
+    rooms: int = typer.Option(40, "--rooms", min=1, help="Test rooms to render frames from (8 views each)."),
+    seed: int = typer.Option(0, "--seed", help="Seeds the rooms, poses and lighting."),
+    top: int = typer.Option(20, "--top", min=1, help="Categories to list, most frequent first."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON (every category)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+) -> None:
+    """Perception on test rooms: IoU per category, mIoU and pixel accuracy of the learned and noisy modes."""
+    from keqa.eval.segmentation import evaluate
+
+    with connect() as conn:
+        report = evaluate(conn, rooms=rooms, seed=seed, progress=not quiet and not as_json)
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    modes = list(report["modes"])
+    rooms_seen = f"{report['rooms']} test room" + ("s" if report["rooms"] != 1 else "")
+    table = Table(title=f"segmentation on {report['frames']} frames of {rooms_seen} ({report['size']}), IoU %")
+    table.add_column("category")
+    table.add_column("pixels %", justify="right")
+    for m in modes:
+        table.add_column(m, justify="right")
+    for category, share in list(report["pixel_share"].items())[:top]:
+        table.add_row(category, f"{share:.2f}", *(f"{report['modes'][m]['iou'][category]:.1f}" for m in modes))
+    n = len(report["pixel_share"])
+    table.add_row(f"mean over the {n} categories seen (mIoU)", "", *(f"{report['modes'][m]['miou']:.1f}" for m in modes))
+    table.add_row("background (walls, ceiling)", f"{report['background_share']:.2f}",
+                  *(f"{report['modes'][m]['background_iou']:.1f}" for m in modes))
+    table.add_row("pixel accuracy (all / object pixels)", "",
+                  *(f"{report['modes'][m]['pixel_accuracy']:.1f} / {report['modes'][m]['object_pixel_accuracy']:.1f}"
+                    for m in modes))
+    console.print(table)

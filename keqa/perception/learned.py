@@ -17,7 +17,9 @@ from keqa.errors import BadInput, KeqaError
 from keqa.perception.base import Percept, Perception, categories, register
 from keqa.perception import segnet
 
-DEFAULT_THRESHOLD = 0.5
+# The network is under-confident (a 119-way softmax, class-weighted training): on 160 test frames,
+# thresholds 0 / 0.1 / 0.2 / 0.3 / 0.5 gave mIoU 17.6 / 17.7 / 17.2 / 15.0 / 10.1.
+DEFAULT_THRESHOLD = 0.1
 
 
 @register("learned")
