@@ -654,7 +654,7 @@ def test_a_user_who_is_no_superuser_needs_membership_in_the_reader_role(db_url):
             migrate.migrate(url)
         with psycopg.connect(db_url, autocommit=True) as c:
             c.execute(f"GRANT keqa_reader TO {role}")
-        assert migrate.migrate(url) == ["0008_reader_role"]
+        assert migrate.migrate(url)[0] == "0008_reader_role"     # and the steps after it
         a_small_room_answers(url)
     finally:
         drop_owner(db_url, role, database)
@@ -672,10 +672,10 @@ def test_programs_run_for_a_user_who_is_no_superuser_on_postgresql_15(pg15):
         migrate.migrate(url)
         with psycopg.connect(url) as conn:
             assert conn.execute("SELECT pg_has_role(current_user, 'keqa_reader', 'MEMBER')").fetchone() == (True,)
-        assert migrate.rollback(url) == ["0008_reader_role"]
+        assert migrate.rollback(url, to="0007_scene_graph")[-1] == "0008_reader_role"   # newest first
         with psycopg.connect(url) as conn:
             assert conn.execute("SELECT has_schema_privilege('keqa_reader', 'keqa', 'USAGE')").fetchone() == (False,)
-        assert migrate.migrate(url) == ["0008_reader_role"]
+        assert migrate.migrate(url)[0] == "0008_reader_role"
         a_small_room_answers(url)
     finally:
         drop_owner(pg15, role, database)

@@ -19,15 +19,17 @@ def ask(
     graph: str = typer.Option("gt", "--graph", help="gt: the room's ground-truth scene graph (the exploring "
                               "agent's memory comes with a later release)."),
     show_sql: bool = typer.Option(False, "--show-sql", help="Print the answer and plan programs too."),
+    beam: int = typer.Option(None, "--beam", min=1, max=16, help="Beam width of the grammar-guided search "
+                             "(1: greedy; default: keqa's)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON: question, scene, answer, answer_sql, plan_sql, graph."),
 ) -> None:
     """Answer a question in a room: the model writes the programs, PostgreSQL runs them."""
     from keqa.synth import executor
-    from keqa.synth.synthesizer import Synthesizer, check_words
+    from keqa.synth.synthesizer import BEAM, Synthesizer, check_words
 
     if graph != "gt":
         raise BadInput(f"unknown graph {graph!r}", hint="only the ground-truth graph, gt, for now")
-    programs = Synthesizer.load("pointer").one(question)
+    programs = Synthesizer.load("pointer", beam=beam or BEAM).one(question)
     with connect() as conn:
         check_words(conn, programs.answer_sql)
         answer = executor.run_answer(conn, programs.answer_sql, scene, graph)

@@ -56,6 +56,8 @@ ROBUSTNESS_SETS = [Path("tests/data/paraphrases.jsonl"), Path("tests/data/paraph
 def paraphrases(
     paths: list[Path] = typer.Argument(None, help="JSONL files of room, subset, type, canonical, paraphrase, "
                                        "answer (default: the two hand-written sets in tests/data)."),
+    beam: int = typer.Option(None, "--beam", min=1, max=16, help="Beam width of the grammar-guided search "
+                             "(1: greedy; default: keqa's)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Robustness: the share of hand-written rephrasings answered as their canonical question is."""
@@ -67,7 +69,7 @@ def paraphrases(
         if not path.is_file():
             raise BadInput(f"no file {path}", hint="the robustness sets are tests/data/paraphrases*.jsonl in a checkout")
     with connect() as conn:
-        reports = {str(path): run(conn, path) for path in paths}
+        reports = {str(path): run(conn, path, beam) for path in paths}
     if as_json:
         print(json.dumps(reports, indent=2))
         return

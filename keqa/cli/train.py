@@ -32,7 +32,8 @@ def synth(
     path = checkpoint.save(out or train.trained_path(model))
     made = checkpoint.made
     console.print(f"trained {model} on {made['examples']:,} questions, {made['epochs']} epochs, seed {made['seed']}, "
-                  f"in {made['seconds']:.0f} s; wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+                  f"in {made['seconds']:.0f} s ({made['cpu_seconds']:.0f} CPU-s on {made['threads']} threads); "
+                  f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
 
 
 @app.command()

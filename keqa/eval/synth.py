@@ -21,7 +21,7 @@ from tqdm import tqdm
 from keqa.dataset.trees import QUESTION_TYPES
 from keqa.errors import BadInput, KeqaError
 from keqa.synth import executor
-from keqa.synth.synthesizer import KNOWLEDGE_LOOKUP, Synthesizer
+from keqa.synth.synthesizer import BEAM, KNOWLEDGE_LOOKUP, Synthesizer
 from keqa.synth.train import batch_words, load_examples
 
 PROGRAM_MODELS = ("pointer", "baseline")
@@ -122,10 +122,10 @@ def _train_answers(conn, subset: str) -> dict[str, Counter]:
     return out
 
 
-def paraphrases(conn, path) -> dict:
-    """The hand-written robustness set: does each rephrasing get its canonical question's answer?"""
+def paraphrases(conn, path, beam: int | None = None) -> dict:
+    """A hand-written robustness set: does each rephrasing get its canonical question's answer?"""
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    synth = Synthesizer.load("pointer")
+    synth = Synthesizer.load("pointer", beam=beam or BEAM)
     said = synth.programs([r["paraphrase"] for r in rows])
     by_type: dict[str, list[bool]] = defaultdict(list)
     misses = []

@@ -176,7 +176,7 @@ def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None 
     examples = list(examples)
     rng.shuffle(examples)
     examples = examples[:limit] if limit else examples
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     if kind == "pointer":
         examples = [e for e in examples if target_of(e.question, e.answer_sql) is not None]
         said = _said_again(examples, augmenter, rng)          # the first epoch's questions
@@ -227,5 +227,7 @@ def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None 
     model.eval()
     made = {"seed": seed, "epochs": epochs, "examples": len(examples), "batch_size": batch_size,
             "augmented": AUGMENTED if augmenter else 0.0,
-            "seconds": round(time.perf_counter() - t0, 1), "threads": torch.get_num_threads()}
+            "seconds": round(time.perf_counter() - t0, 1), "threads": torch.get_num_threads(),
+            # CPU time too: on a machine busy with other work, wall time says little of the training's cost
+            "cpu_seconds": round(time.process_time() - cpu0, 1)}
     return Checkpoint(kind, model, vocab, target_vocab, made)
