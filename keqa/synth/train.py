@@ -138,11 +138,11 @@ def _batches(n: int, size: int, rng: random.Random, lengths: list[int]) -> list[
     rng.shuffle(batches)
     return batches
 
-def _said_again(examples: list[Example], augmenter, rng: random.Random) -> list[tuple[str, tuple]]:
-    """Per example (question, target tensors): as the dataset says it, or a share said anew."""
+def _said_again(examples: list[Example], parsed: list[tuple], augmenter, rng: random.Random) -> list[tuple[str, tuple]]:
+    """Per example (question, target tensors): as the dataset says it, or a share said anew.
+    ``parsed`` holds each example's (tokens, actions) as keqa.synth.actions.target_of reads them."""
     out = []
-    for e in examples:
-        tokens, decoded = target_of(e.question, e.answer_sql)
+    for e, (tokens, decoded) in zip(examples, parsed):
         question = e.question
         if augmenter is not None and rng.random() < AUGMENTED:
             again = augmenter.say(tokens, decoded, rng)
@@ -178,8 +178,9 @@ def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None 
     examples = examples[:limit] if limit else examples
     t0, cpu0 = time.perf_counter(), time.process_time()
     if kind == "pointer":
-        examples = [e for e in examples if target_of(e.question, e.answer_sql) is not None]
-        said = _said_again(examples, augmenter, rng)          # the first epoch's questions
+        readable = [(e, t) for e in examples if (t := target_of(e.question, e.answer_sql)) is not None]
+        examples, parsed = [e for e, _ in readable], [t for _, t in readable]
+        said = _said_again(examples, parsed, augmenter, rng)          # the first epoch's questions
         # The vocabulary knows the first epoch's new words too; later ones' are <unk>, as a user's may be.
         vocab = Vocabulary.build(question_words(q) for q, _ in said)
         model, target_vocab = PointerProgramModel(len(vocab)), None
@@ -198,7 +199,7 @@ def train_on(examples: list[Example], kind: str = "pointer", epochs: int | None 
     steps = 0
     for epoch in range(epochs):
         if kind == "pointer" and epoch and augmenter is not None:
-            said = _said_again(examples, augmenter, rng)      # said anew each epoch
+            said = _said_again(examples, parsed, augmenter, rng)      # said anew each epoch
         if kind == "pointer":   # the encoder runs over the question's words, the decoder over the program's steps
             lengths = [len(tokenize(q)) + len(t[0]) for q, t in said]
         batches = _batches(len(examples), batch_size, rng, lengths)
