@@ -27,10 +27,15 @@ PRONOUNS = {"anything": "things", "something": "things"}   # generic heads that 
 
 
 @lru_cache(maxsize=1)
+def _paraphrases() -> dict:
+    return tomllib.loads(PARAPHRASES.read_text())
+
+
+@lru_cache(maxsize=1)
 def paraphrase_grammar() -> Grammar:
     """The dataset's grammar with paraphrase.toml's sections in place of its own."""
     base = load_grammar()
-    data = tomllib.loads(PARAPHRASES.read_text())
+    data = _paraphrases()
     knowledge = {r: {**base.knowledge[r], **data["knowledge"].get(r, {})} for r in base.knowledge}
     return dataclasses.replace(
         base, questions=data["questions"], generic_nouns=data["nouns"]["generic"],
@@ -62,7 +67,7 @@ class Augmenter:
 
     def __init__(self, labels: dict[str, str]):
         self.renderer = _Renderer(paraphrase_grammar(), labels)
-        self.fillers = tomllib.loads(PARAPHRASES.read_text())["fillers"]
+        self.fillers = _paraphrases()["fillers"]
         # The words a program quotes for a category, singular and plural ('knife', 'knives',
         # 'bread' for "loaves of bread"), back to the category.
         self.categories = {}
