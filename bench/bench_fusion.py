@@ -6,16 +6,22 @@ throughput of a full scan.
 The frames are the first ``--frames`` shots of the room's full-scan plan (keqa.memory.scan),
 rendered by keqa's simulator and labelled by gt perception, fused into a new run of the keqa
 database in order, as a scan does. Per frame: perception, back-projection and numpy aggregation
-(``numpy``), the batched upserts, the step row and the commit (``db``, one transaction), and both
-(``fuse``); rows upserted per frame. Rendering is not counted (bench/bench_env.py measures it).
-``--scan`` then times a whole scan of the room (render + fuse + objects + relations): frames per
-second. Benchmark runs are deleted afterwards. One BLAS thread, as a scan runs.
+(``numpy``), the writes and the commit (``db``, one transaction: the step row, the frame's row of
+arrays and, every ``store.FOLD_EVERY``-th frame, the fold of the pending frames into the voxel
+tables), and both (``fuse``): median, p99 and mean (the mean carries the folds' share); CPU
+seconds per frame of this process and of its PostgreSQL backend (where the server is local), which
+a busy machine inflates less than wall time; rows per frame. Rendering is not counted
+(bench/bench_env.py measures it). ``--scan`` then times a whole scan of the room (render + fuse +
+objects + relations): frames per second. Benchmark runs are deleted afterwards. One BLAS thread, as
+a scan runs. The machine's load average is printed beside the figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import time
 
 import numpy as np
@@ -29,6 +35,16 @@ from keqa.perception.fusion import DEFAULT_FREE_LATTICE, DEFAULT_FREE_STRIDE, Po
 from latency import summary  # bench/latency.py, beside this script
 
 
+def _backend_cpu(conn) -> float | None:
+    """CPU seconds of the connection's server process, where it runs on this machine."""
+    try:
+        with open(f"/proc/{conn.info.backend_pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
     controller = make_controller(scene=room, width=scanning.WIDTH, height=scanning.HEIGHT, fieldOfView=scanning.FOV)
     shots = scanning.plan(controller)[:frames]
@@ -40,23 +56,33 @@ def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
     sense = make_perception("gt")
     run = store.create_run(conn, room, {"kind": "bench", "voxel": voxel})
     numpy_ms, db_ms, rows = [], [], []
+    cpu = {"client": 0.0, "backend": 0.0}
+    b_start = _backend_cpu(conn)
     try:
         for step, event in enumerate(events):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE, DEFAULT_FREE_LATTICE)
             t1 = time.perf_counter()
             store.write_frame(conn, run, step, Pose.of(event), fv)
             t2 = time.perf_counter()
+            cpu["client"] += time.process_time() - c0
             numpy_ms.append(1000 * (t1 - t0))
             db_ms.append(1000 * (t2 - t1))
-            rows.append((len(fv.keys), int(fv.occupied.sum()), len(fv.label_keys)))
+            rows.append((len(fv.voxel_key), int(fv.occupied.sum()), len(fv.label_key)))
+        b_end = _backend_cpu(conn)
     finally:
         conn.execute("DELETE FROM keqa.memory_runs WHERE run_id = %s", (run.run_id,))
         conn.commit()
     r = np.array(rows)
-    return {"room": room, "frames": len(events), "size": f"{scanning.WIDTH}x{scanning.HEIGHT}", "voxel": voxel,
-            "numpy": summary(numpy_ms), "db": summary(db_ms),
-            "fuse": summary([a + b for a, b in zip(numpy_ms, db_ms)]),
+    n = len(events)
+    with_mean = lambda ms: summary(ms) | {"mean_ms": round(statistics.fmean(ms), 3)}  # noqa: E731
+    cpu_ms = {"client": round(1000 * cpu["client"] / n, 1)}
+    if b_start is not None and b_end is not None:
+        cpu_ms["backend"] = round(1000 * (b_end - b_start) / n, 1)
+    return {"room": room, "frames": n, "size": f"{scanning.WIDTH}x{scanning.HEIGHT}", "voxel": voxel,
+            "fold_every": store.FOLD_EVERY,
+            "numpy": with_mean(numpy_ms), "db": with_mean(db_ms),
+            "fuse": with_mean([a + b for a, b in zip(numpy_ms, db_ms)]), "cpu_ms_per_frame": cpu_ms,
             "rows_per_frame": {"voxels": int(np.median(r[:, 0])), "of_them_occupied": int(np.median(r[:, 1])),
                                "labels": int(np.median(r[:, 2]))}}
 
@@ -81,25 +107,31 @@ def main() -> None:
     args = ap.parse_args()
     threadpool_limits(1, user_api="blas")
     with connect() as conn:
-        report = {"fusion": fuse_frames(conn, args.room, args.frames, args.voxel)}
+        report = {"load_average": os.getloadavg()[0]}
+        report["fusion"] = fuse_frames(conn, args.room, args.frames, args.voxel)
         if args.scan:
             report["scan"] = full_scan(conn, args.room, args.voxel)
+        report["load_average_after"] = os.getloadavg()[0]
     if args.json:
         print(json.dumps(report, indent=2))
         return
     f = report["fusion"]
     print(f"fusing one {f['size']} frame into PostgreSQL memory ({f['room']}, {f['frames']} frames of its scan, "
           f"{f['voxel']} m voxels; target 50 ms):")
-    for key, label in (("numpy", "perception + back-projection + aggregation"), ("db", "upserts + commit"),
-                       ("fuse", "total")):
-        print(f"  {label:<45} median {f[key]['median_ms']:7.1f} ms   p99 {f[key]['p99_ms']:7.1f} ms")
+    for key, label in (("numpy", "perception + back-projection + aggregation"),
+                       ("db", f"writes + commit (a fold every {f['fold_every']} frames)"), ("fuse", "total")):
+        print(f"  {label:<50} median {f[key]['median_ms']:7.1f} ms   p99 {f[key]['p99_ms']:7.1f} ms   "
+              f"mean {f[key]['mean_ms']:7.1f} ms")
+    c = f["cpu_ms_per_frame"]
+    print(f"  CPU per frame: {c['client']} ms here" + (f", {c['backend']} ms in the PostgreSQL backend" if "backend" in c else ""))
     rows = f["rows_per_frame"]
-    print(f"  rows per frame (median): {rows['voxels']:,} voxels ({rows['of_them_occupied']:,} occupied, "
+    print(f"  per frame (median): {rows['voxels']:,} voxels ({rows['of_them_occupied']:,} occupied, "
           f"the rest free space), {rows['labels']:,} labels")
     if "scan" in report:
         s = report["scan"]
         print(f"full scan: {s['frames']} frames in {s['seconds']} s ({s['frames_per_second']} frames/s), "
               f"{s['objects']} objects, {s['relations']} relations")
+    print(f"load average (1 min) {report['load_average']:.2f} before, {report['load_average_after']:.2f} after")
 
 
 if __name__ == "__main__":

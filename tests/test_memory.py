@@ -15,11 +15,11 @@ from keqa.db import fresh_database, migrate
 
 ROOM = "FloorPlan401_v0"
 SPACING = 3.0        # a few viewpoints: a few dozen frames
-MEMORY_STEPS = ["0009_memory_progress", "0010_memory_seams"]
-TABLES = {
-    "voxels": "SELECT i, j, k, seen, occupied FROM keqa.memory_voxels WHERE run_id = %s ORDER BY 1, 2, 3",
-    "labels": "SELECT i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1 FROM keqa.memory_voxel_labels "
-              "WHERE run_id = %s ORDER BY 1, 2, 3, 4",
+MEMORY_STEPS = [s for s in migrate.steps() if s > "0008_reader_role"]   # 0009, 0010, 0011 and any later step
+TABLES = {     # the memory as readers see it: folded voxels and the frames not folded yet (migration 0011)
+    "voxels": "SELECT i, j, k, seen, occupied FROM keqa.memory_voxels_fused WHERE run_id = %s ORDER BY 1, 2, 3",
+    "labels": "SELECT i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams "
+              "FROM keqa.memory_voxel_labels_fused WHERE run_id = %s ORDER BY 1, 2, 3, 4",
     "steps": "SELECT step, x, y, z, yaw, horizon, voxels FROM keqa.memory_steps WHERE run_id = %s ORDER BY 1",
     "objects": "SELECT object_id, category, box::text, score, voxel_count FROM keqa.perceived_objects "
                "WHERE run_id = %s ORDER BY 1",
@@ -46,7 +46,25 @@ def full(url):
         run, built = scan(conn, ROOM, spacing=SPACING)
         assert run.status == "done" and built["objects"] > 5 and built["relations"] > 0
         assert 20 <= built["steps"] <= 80
-        return run.run_id, memory_of(conn, run.run_id)
+        # A finished run is folded: its voxel tables hold all of it, no frame is pending.
+        assert conn.execute("SELECT count(*) FROM keqa.memory_frames WHERE run_id = %s", (run.run_id,)).fetchone()[0] == 0
+        memory = memory_of(conn, run.run_id)
+        assert memory["voxels"] == conn.execute(TABLES["voxels"].replace("_fused", ""), (run.run_id,)).fetchall()
+        assert memory["labels"] == conn.execute(TABLES["labels"].replace("_fused", ""), (run.run_id,)).fetchall()
+        return run.run_id, memory
+
+
+def test_folding_every_frame_gives_the_same_memory_as_folding_every_few(url, full, monkeypatch):
+    """When pending frames are folded into the voxel tables changes nothing a reader sees: every
+    frame folded at once (the per-frame upserts of before migration 0011) gives the same memory."""
+    from keqa.memory import store
+    from keqa.memory.scan import scan
+
+    assert store.FOLD_EVERY > 1
+    monkeypatch.setattr(store, "FOLD_EVERY", 1)
+    with psycopg.connect(url) as conn:
+        run, _ = scan(conn, ROOM, spacing=SPACING)
+        assert memory_of(conn, run.run_id) == full[1]
 
 
 def test_a_stopped_run_resumed_gives_the_same_memory(url, full):
@@ -57,6 +75,8 @@ def test_a_stopped_run_resumed_gives_the_same_memory(url, full):
         run, progress = scan(conn, ROOM, spacing=SPACING, max_steps=7)
         assert run.status == "interrupted" and progress["steps"] == 7
         assert store.get_run(conn, run.run_id).steps == 7 and not memory_of(conn, run.run_id)["objects"]
+        pending = conn.execute("SELECT count(*) FROM keqa.memory_frames WHERE run_id = %s", (run.run_id,)).fetchone()[0]
+        assert pending == 7 % store.FOLD_EVERY and memory_of(conn, run.run_id)["voxels"]   # read through the views
         resumed, _ = scan(conn, resume=run.run_id)
         assert resumed.status == "done"
         assert memory_of(conn, run.run_id) == full[1]
@@ -131,6 +151,71 @@ def test_migrations_0009_0010_upgrade_a_memory_with_data_and_roll_back(db_url):
         assert conn.execute("SELECT count(*) FROM keqa.memory_voxel_labels").fetchone()[0] == 2
         assert conn.execute("SELECT to_regclass('keqa.memory_steps')").fetchone()[0] is None
     assert migrate.migrate(url) == MEMORY_STEPS
+
+
+def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_url, monkeypatch):
+    """A run written at step 0010 reads the same through 0011's views (its voxel keys packed as
+    fusion packs them); frames fused at 0011 and not folded yet are folded by the rollback, so the
+    tables at 0010 hold the memory the views showed."""
+    from keqa.memory import store
+    from keqa.perception import categories
+    from keqa.perception.fusion import FrameVoxels, Pose, pack
+
+    url = fresh_database(db_url, "keqa_memory_frames_upgrade")
+    migrate.migrate(url, target="0010_memory_seams")
+    voxels = "SELECT room_id, run_id, i, j, k, seen, occupied FROM keqa.{} ORDER BY 1, 2, 3, 4, 5"
+    labels = ("SELECT room_id, run_id, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams "
+              "FROM keqa.{} ORDER BY 1, 2, 3, 4, 5, 6")
+    with psycopg.connect(url) as conn:
+        conn.execute("INSERT INTO keqa.object_categories (category, label) VALUES ('Apple', 'apple'), ('Bowl', 'bowl') "
+                     "ON CONFLICT DO NOTHING")
+        conn.execute("INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train')")
+        conn.execute("INSERT INTO keqa.scene_rooms (room_id, layout_id, variant) VALUES ('FloorPlan1_v0', 'FloorPlan1', 0)")
+        run_id = conn.execute("INSERT INTO keqa.memory_runs (room_id, settings) VALUES ('FloorPlan1_v0', "
+                              "'{\"voxel\": 0.05}') RETURNING run_id").fetchone()[0]
+        conn.execute("""INSERT INTO keqa.memory_voxels SELECT 'FloorPlan1_v0', %s, i, -3, 4, 3, 2 FROM generate_series(-1, 1) i""",
+                     (run_id,))
+        conn.execute("""INSERT INTO keqa.memory_voxel_labels (room_id, run_id, i, j, k, category, score, observations,
+                                                              x0, y0, z0, x1, y1, z1, seams)
+                        VALUES ('FloorPlan1_v0', %s, -1, -3, 4, 'Apple', 2.5, 2, NULL, NULL, NULL, NULL, NULL, NULL, 0),
+                               ('FloorPlan1_v0', %s, 0, -3, 4, 'Apple', 2, 2, 0.01, -0.14, 0.2, 0.04, -0.11, 0.24, 1)""",
+                     (run_id, run_id))
+        conn.commit()
+        before = {"voxels": conn.execute(voxels.format("memory_voxels")).fetchall(),
+                  "labels": conn.execute(labels.format("memory_voxel_labels")).fetchall()}
+    assert migrate.migrate(url, target="0011_memory_frames") == ["0011_memory_frames"]
+    with psycopg.connect(url) as conn:
+        assert conn.execute(voxels.format("memory_voxels_fused")).fetchall() == before["voxels"]
+        assert conn.execute(labels.format("memory_voxel_labels_fused")).fetchall() == before["labels"]
+        keys = conn.execute("SELECT i, j, k, key FROM keqa.memory_voxels ORDER BY key").fetchall()
+        assert [k[3] for k in keys] == pack(np.array([k[:3] for k in keys])).tolist()
+
+        # Three frames fused at 0011, none folded: one sees voxel (0, -3, 4) again and a new one.
+        monkeypatch.setattr(store, "FOLD_EVERY", 100)
+        run = store.get_run(conn, run_id)
+        apple = categories().index("Apple")
+        for step in range(3):
+            key = pack(np.array([[0, -3, 4], [5, 6, -7]]))
+            fv = FrameVoxels(key, np.array([1, step % 2], np.int16), key[:1], np.array([apple], np.int16),
+                             np.array([0.5], np.float32), np.array([[0.0, -0.15, 0.21]], np.float32),
+                             np.array([[0.03, -0.12, 0.23]], np.float32), np.array([0], np.int16))
+            store.write_frame(conn, run, step, Pose(0, 0.9, 0, 90, 30), fv)
+        fused = {"voxels": conn.execute(voxels.format("memory_voxels_fused")).fetchall(),
+                 "labels": conn.execute(labels.format("memory_voxel_labels_fused")).fetchall()}
+        assert conn.execute("SELECT count(*) FROM keqa.memory_frames").fetchone()[0] == 3
+        assert ("FloorPlan1_v0", run_id, 0, -3, 4, 6, 5) in fused["voxels"]
+        assert ("FloorPlan1_v0", run_id, 5, 6, -7, 3, 1) in fused["voxels"]
+        assert pytest.approx(fused["labels"][1][6:]) == (3.5, 5, 0.0, -0.15, 0.2, 0.04, -0.11, 0.24, 1)
+        assert store.counts(conn, run)["voxels_seen"] == 4
+        conn.commit()
+    assert migrate.rollback(url, to="0010_memory_seams") == ["0011_memory_frames"]
+    with psycopg.connect(url) as conn:
+        assert conn.execute(voxels.format("memory_voxels")).fetchall() == fused["voxels"]
+        assert conn.execute(labels.format("memory_voxel_labels")).fetchall() == fused["labels"]
+        assert conn.execute("SELECT to_regclass('keqa.memory_frames')").fetchone()[0] is None
+    assert migrate.migrate(url, target="0011_memory_frames") == ["0011_memory_frames"]
+    with psycopg.connect(url) as conn:
+        assert conn.execute(voxels.format("memory_voxels_fused")).fetchall() == fused["voxels"]
 
 
 def _keqa(*args):

@@ -15,8 +15,8 @@ PIXELS_PER_METRE = 100
 # Each occupied voxel once, with the category of its highest score (or none).
 _OCCUPIED = """
     SELECT DISTINCT ON (v.i, v.j, v.k) v.i, v.j, v.k, l.category
-      FROM keqa.memory_voxels v
-      LEFT JOIN keqa.memory_voxel_labels l USING (room_id, run_id, i, j, k)
+      FROM keqa.memory_voxels_fused v
+      LEFT JOIN keqa.memory_voxel_labels_fused l USING (room_id, run_id, i, j, k)
      WHERE v.room_id = %s AND v.run_id = %s AND v.occupied > 0 AND v.occupied >= %s * v.seen
      ORDER BY v.i, v.j, v.k, l.score DESC NULLS LAST, l.category"""
 UNLABELLED = (225, 225, 225)

@@ -44,8 +44,8 @@ _LABELLED = """
            l.seams > %(seam)s * l.observations AS seam,
            coalesce(l.x0, l.i * %(v)s), coalesce(l.y0, l.j * %(v)s), coalesce(l.z0, l.k * %(v)s),
            coalesce(l.x1, (l.i + 1) * %(v)s), coalesce(l.y1, (l.j + 1) * %(v)s), coalesce(l.z1, (l.k + 1) * %(v)s)
-      FROM keqa.memory_voxel_labels l
-      JOIN keqa.memory_voxels v USING (room_id, run_id, i, j, k)
+      FROM keqa.memory_voxel_labels_fused l
+      JOIN keqa.memory_voxels_fused v USING (room_id, run_id, i, j, k)
      WHERE l.room_id = %(room)s AND l.run_id = %(run)s AND v.occupied > 0 AND v.occupied >= %(occ)s * v.seen
     ) s WHERE share >= %(share)s AND NOT seam ORDER BY i, j, k, category"""
 

@@ -1,9 +1,23 @@
-"""Runs and their voxels in PostgreSQL (migrations 0003 and 0009).
+"""Runs and their voxels in PostgreSQL (migrations 0003, 0009 and 0011).
 
-One frame is one transaction: its voxel upserts (one INSERT ... ON CONFLICT per table over
-unnest()ed arrays: the frame is aggregated in numpy first, so every key occurs once) and its row in
-keqa.memory_steps, which is the run's progress. A run killed at any point leaves the memory of the
-frames whose step rows exist, and nothing of the frame it was writing.
+One frame is one transaction: its row in keqa.memory_steps (the run's progress) and its row in
+keqa.memory_frames, which holds the frame's observations (aggregated in numpy first, so every key
+occurs once) as arrays, sent as binary PostgreSQL arrays straight from numpy's buffers. That is a
+few milliseconds; upserting the frame's ~9,000 voxel and label rows one by one took ~100.
+
+Every ``FOLD_EVERY``-th step, inside that step's transaction, the run's pending frames are folded
+into keqa.memory_voxels and keqa.memory_voxel_labels: summed per voxel and per (voxel, category)
+by the views keqa.memory_frame_voxels / memory_frame_labels, added by one INSERT ... ON CONFLICT
+DO UPDATE per table, and deleted. The frames of one viewpoint overlap, so a fold of 12 writes about half
+the voxel rows and 40% of the label rows its frames hold. A run set done is
+folded too (set_status). Readers (objects, export, counts) read the views
+keqa.memory_voxels_fused / memory_voxel_labels_fused: the folded rows with the pending frames added
+in, the same sums a fold stores, so what they see does not depend on when frames were folded.
+Folds happen at fixed steps and never on reading, so a resumed run folds exactly where an
+uninterrupted one does and its memory is the same row for row (float score sums included).
+
+A run killed at any point leaves the memory of the frames whose step rows exist, and nothing of
+the frame it was writing (nor of that frame's fold).
 """
 
 from __future__ import annotations
@@ -11,7 +25,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+import numpy as np
 import psycopg
+from psycopg.adapt import Dumper
+from psycopg.pq import Format
 
 from keqa.errors import BadInput
 from keqa.perception import categories
@@ -20,6 +37,9 @@ from keqa.perception.fusion import FrameVoxels, Pose
 # A voxel is occupied when at least this share of its observations hit a surface in it: free-space
 # observations carve away what is no longer there (a door that was open when seen).
 OCCUPANCY = 0.2
+# Pending frames are folded into the voxel tables at every FOLD_EVERY-th step (a viewpoint's
+# look-around is 12 frames), and when the run is done.
+FOLD_EVERY = 12
 
 
 @dataclass
@@ -60,66 +80,141 @@ def get_run(conn, run_id: int | str) -> Run:
 
 
 def set_status(conn, run: Run, status: str) -> None:
+    """Mark the run; a run marked done has its pending frames folded, in the same transaction."""
+    if status == "done":
+        _fold(conn, run)
     conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
                  (status, run.room_id, run.run_id))
     conn.commit()
     run.status = status
 
 
-_VOXELS = """
-    INSERT INTO keqa.memory_voxels AS v (room_id, run_id, i, j, k, seen, occupied)
-    SELECT %(room)s, %(run)s, t.i, t.j, t.k, 1, t.o
-      FROM unnest(%(i)s::int[], %(j)s::int[], %(k)s::int[], %(o)s::int[]) AS t(i, j, k, o)
-    ON CONFLICT (room_id, run_id, i, j, k)
-    DO UPDATE SET seen = v.seen + 1, occupied = v.occupied + EXCLUDED.occupied"""
+# A frame's observations go into keqa.memory_frames as one row of arrays, sent as binary
+# PostgreSQL arrays straight from numpy's buffers (no Python object per element).
+_ARRAY_TYPES = {np.dtype(np.int64): (20, 1016), np.dtype(np.int16): (21, 1005), np.dtype(np.float32): (700, 1021)}
 
-_LABELS = """
-    INSERT INTO keqa.memory_voxel_labels AS l
-           (room_id, run_id, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams)
-    SELECT %(room)s, %(run)s, t.i, t.j, t.k, (%(names)s::text[])[t.c + 1], t.s, 1,
-           t.x0, t.y0, t.z0, t.x1, t.y1, t.z1, t.seam
-      FROM unnest(%(i)s::int[], %(j)s::int[], %(k)s::int[], %(c)s::int[], %(s)s::real[],
-                  %(x0)s::real[], %(y0)s::real[], %(z0)s::real[], %(x1)s::real[], %(y1)s::real[], %(z1)s::real[],
-                  %(seam)s::int[])
-           AS t(i, j, k, c, s, x0, y0, z0, x1, y1, z1, seam)
-    ON CONFLICT (room_id, run_id, i, j, k, category)
-    DO UPDATE SET score = l.score + EXCLUDED.score, observations = l.observations + 1, seams = l.seams + EXCLUDED.seams,
-                  x0 = least(l.x0, EXCLUDED.x0), y0 = least(l.y0, EXCLUDED.y0), z0 = least(l.z0, EXCLUDED.z0),
-                  x1 = greatest(l.x1, EXCLUDED.x1), y1 = greatest(l.y1, EXCLUDED.y1),
-                  z1 = greatest(l.z1, EXCLUDED.z1)"""
+
+class _Array:
+    """A 1-d numpy array to send as a binary PostgreSQL array of its type."""
+
+    def __init__(self, values: np.ndarray):
+        self.values = values
+
+
+def _binary_array(values: np.ndarray) -> bytes:
+    element_oid, _ = _ARRAY_TYPES[values.dtype]
+    items = np.empty(len(values), dtype=[("length", ">i4"), ("value", values.dtype.newbyteorder(">"))])
+    items["length"] = values.dtype.itemsize
+    items["value"] = values
+    # ndim, has-nulls, element type, then the one dimension's length and lower bound
+    return np.array([1, 0, element_oid, len(values), 1], dtype=">i4").tobytes() + items.tobytes()
+
+
+class _ArrayDumper(Dumper):
+    format = Format.BINARY
+
+    def get_key(self, obj, format):
+        return (_Array, obj.values.dtype)
+
+    def upgrade(self, obj, format):
+        return _TYPED_DUMPERS[obj.values.dtype](_Array)
+
+    def dump(self, obj):    # never called: upgrade() picks the dumper of the array's type
+        raise NotImplementedError
+
+
+def _typed_dumper(dtype) -> type:
+    class TypedDumper(Dumper):
+        format = Format.BINARY
+        oid = _ARRAY_TYPES[dtype][1]
+
+        def dump(self, obj):
+            return _binary_array(obj.values)
+
+    return TypedDumper
+
+
+_TYPED_DUMPERS = {dtype: _typed_dumper(dtype) for dtype in _ARRAY_TYPES}
 
 _STEP = """
     INSERT INTO keqa.memory_steps (room_id, run_id, step, agent, x, y, z, yaw, horizon, voxels)
     VALUES (%(room)s, %(run)s, %(step)s, %(agent)s, %(x)s, %(y)s, %(z)s, %(yaw)s, %(horizon)s, %(n)s)"""
+
+_FRAME = """
+    INSERT INTO keqa.memory_frames (room_id, run_id, step, voxel_key, occupied, label_key, category, categories,
+                                    score, x0, y0, z0, x1, y1, z1, seam)
+    VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(occupied)b, %(label_key)b, %(category)b, %(categories)s,
+            %(score)b, %(x0)b, %(y0)b, %(z0)b, %(x1)b, %(y1)b, %(z1)b, %(seam)b)"""
+
+# A fold: the pending frames' sums (the views of migration 0011) added to the voxel tables, in key
+# order, and the frames deleted.
+_FOLD_VOXELS = """
+    INSERT INTO keqa.memory_voxels AS v (room_id, run_id, key, i, j, k, seen, occupied)
+    SELECT room_id, run_id, key, i, j, k, seen, occupied FROM keqa.memory_frame_voxels
+     WHERE room_id = %(room)s AND run_id = %(run)s ORDER BY key
+    ON CONFLICT (run_id, key) DO UPDATE SET seen = v.seen + EXCLUDED.seen, occupied = v.occupied + EXCLUDED.occupied"""
+
+_FOLD_LABELS = """
+    INSERT INTO keqa.memory_voxel_labels AS l
+           (room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams)
+    SELECT room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams
+      FROM keqa.memory_frame_labels WHERE room_id = %(room)s AND run_id = %(run)s ORDER BY key, category
+    ON CONFLICT (run_id, key, category) DO UPDATE SET
+           score = l.score + EXCLUDED.score, observations = l.observations + EXCLUDED.observations,
+           seams = l.seams + EXCLUDED.seams,
+           x0 = least(l.x0, EXCLUDED.x0), y0 = least(l.y0, EXCLUDED.y0), z0 = least(l.z0, EXCLUDED.z0),
+           x1 = greatest(l.x1, EXCLUDED.x1), y1 = greatest(l.y1, EXCLUDED.y1), z1 = greatest(l.z1, EXCLUDED.z1)"""
 
 
 def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: FrameVoxels,
                 agent: int = 0, before_commit=None) -> None:
     """Fuse one frame's voxels and record it as step ``step``, in one transaction.
 
+    Every ``FOLD_EVERY``-th step also folds the run's pending frames into the voxel tables.
     ``before_commit(step)``, if given, runs inside the transaction after the writes: an exception
     there (a Ctrl-C, a crash) leaves nothing of this frame.
     """
     base = {"room": run.room_id, "run": run.run_id}
+    names = categories()
+    used, category = np.unique(fv.label_category, return_inverse=True)   # the frame's own categories
+    conn.adapters.register_dumper(_Array, _ArrayDumper)
     conn.commit()   # end what the connection had open, so the block below is a transaction, not a savepoint
     with conn.transaction():
         # A frame is consistent without waiting for its WAL to reach disk: a server crash may lose
         # the last frames, never half of one (and their step rows go with them).
         conn.execute("SET LOCAL synchronous_commit = off")
-        conn.execute(_VOXELS, base | {"i": fv.keys[:, 0].tolist(), "j": fv.keys[:, 1].tolist(),
-                                      "k": fv.keys[:, 2].tolist(), "o": fv.occupied.tolist()})
-        lo, hi = fv.label_lo, fv.label_hi
-        conn.execute(_LABELS, base | {
-            "names": list(categories()), "i": fv.label_keys[:, 0].tolist(), "j": fv.label_keys[:, 1].tolist(),
-            "k": fv.label_keys[:, 2].tolist(), "c": fv.label_category.tolist(), "s": fv.label_score.tolist(),
-            "x0": lo[:, 0].tolist(), "y0": lo[:, 1].tolist(), "z0": lo[:, 2].tolist(),
-            "x1": hi[:, 0].tolist(), "y1": hi[:, 1].tolist(), "z1": hi[:, 2].tolist(),
-            "seam": fv.label_seam.tolist()})
         conn.execute(_STEP, base | {"step": step, "agent": agent, "x": pose.x, "y": pose.y, "z": pose.z,
-                                    "yaw": pose.yaw, "horizon": pose.horizon, "n": len(fv.keys)})
+                                    "yaw": pose.yaw, "horizon": pose.horizon, "n": len(fv.voxel_key)})
+        lo, hi = fv.label_lo, fv.label_hi
+        column = lambda a: _Array(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
+        conn.execute(_FRAME, base | {
+            "step": step, "voxel_key": _Array(fv.voxel_key), "occupied": _Array(fv.occupied.astype(np.int16)),
+            "label_key": _Array(fv.label_key), "category": _Array(category.astype(np.int16).ravel()),
+            "categories": [names[c] for c in used], "score": column(fv.label_score),
+            "x0": column(lo[:, 0]), "y0": column(lo[:, 1]), "z0": column(lo[:, 2]),
+            "x1": column(hi[:, 0]), "y1": column(hi[:, 1]), "z1": column(hi[:, 2]),
+            "seam": _Array(fv.label_seam.astype(np.int16))})
+        if (step + 1) % FOLD_EVERY == 0:
+            _fold(conn, run)
         if before_commit is not None:
             before_commit(step)
     run.steps = step + 1
+
+
+def _fold(conn, run: Run) -> None:
+    key = {"room": run.room_id, "run": run.run_id}
+    conn.execute("SET LOCAL work_mem = '64MB'")     # the frames' sums hashed in memory, not sorted on disk
+    conn.execute(_FOLD_VOXELS, key)
+    conn.execute(_FOLD_LABELS, key)
+    conn.execute("DELETE FROM keqa.memory_frames WHERE room_id = %(room)s AND run_id = %(run)s", key)
+
+
+def fold(conn, run: Run) -> None:
+    """Fold the run's pending frames into the voxel tables now, in one transaction. Readers need
+    not (the *_fused views add the pending frames in); a finished run is folded by set_status."""
+    conn.commit()
+    with conn.transaction():
+        _fold(conn, run)
 
 
 def list_runs(conn) -> list[tuple]:
@@ -135,14 +230,14 @@ def counts(conn, run: Run) -> dict:
     key = (run.room_id, run.run_id)
     one = lambda sql: conn.execute(sql + " WHERE room_id = %s AND run_id = %s", key).fetchone()  # noqa: E731
     seen, occupied = conn.execute(
-        "SELECT count(*), count(*) FILTER (WHERE occupied > 0 AND occupied >= %s * seen) FROM keqa.memory_voxels "
+        "SELECT count(*), count(*) FILTER (WHERE occupied > 0 AND occupied >= %s * seen) FROM keqa.memory_voxels_fused "
         "WHERE room_id = %s AND run_id = %s", (OCCUPANCY, *key)).fetchone()
     relations = dict(conn.execute(
         "SELECT relation, count(*) FROM keqa.perceived_relations WHERE room_id = %s AND run_id = %s "
         "GROUP BY 1 ORDER BY 1", key).fetchall())
     return {"run": run.run_id, "room": run.room_id, "status": run.status, "settings": run.settings,
             "steps": run.steps, "voxels_seen": seen, "voxels_occupied": occupied,
-            "labelled_voxels": one("SELECT count(DISTINCT (i, j, k)) FROM keqa.memory_voxel_labels")[0],
+            "labelled_voxels": one("SELECT count(DISTINCT (i, j, k)) FROM keqa.memory_voxel_labels_fused")[0],
             "objects": one("SELECT count(*) FROM keqa.perceived_objects")[0],
             "relations": relations}
 

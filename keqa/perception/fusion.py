@@ -18,6 +18,9 @@ been seen". Of the free voxels sampled, only those on a lattice of every ``free_
 along each axis are written (2: one voxel in 8): free space is most of a frame's rows, and rows
 are what an upsert costs, so a planner reads free space at 10 cm while surfaces keep 5 cm.
 (A surface voxel off the lattice still counts every frame that saw it, as ``seen``.)
+
+Voxel keys are packed into one int64 (``pack``: 21 bits an axis, offset by 2^20), the key memory
+stores them by (migration 0011): the frame's arrays go to PostgreSQL as they are.
 """
 
 from __future__ import annotations
@@ -70,24 +73,35 @@ class Pose:
 
 @dataclass
 class FrameVoxels:
-    """One frame's voxel observations, unique keys, ready for one batched upsert each."""
+    """One frame's voxel observations, unique keys, ready to write as one row of arrays.
 
-    keys: np.ndarray          # (N, 3) int32: every voxel touched
-    occupied: np.ndarray      # (N,) int32: 1 where a surface point fell in it
-    label_keys: np.ndarray    # (M, 3) int32
+    Voxel keys are packed: (i, j, k) in one int64 (``pack``/``unpack``), as memory stores them."""
+
+    voxel_key: np.ndarray     # (N,) int64, sorted: every voxel touched
+    occupied: np.ndarray      # (N,) int16: 1 where a surface point fell in it
+    label_key: np.ndarray     # (M,) int64, sorted (then by category)
     label_category: np.ndarray  # (M,) int16: index into perception.categories()
     label_score: np.ndarray   # (M,) float32: mean pixel score
     label_lo: np.ndarray      # (M, 3) float32: the points' extent in the voxel
     label_hi: np.ndarray
-    label_seam: np.ndarray    # (M,) int32: 1 where a seam pixel of the category fell in the voxel
+    label_seam: np.ndarray    # (M,) int16: 1 where a seam pixel of the category fell in the voxel
+
+    @property
+    def keys(self) -> np.ndarray:
+        """(N, 3) int32: the voxels' (i, j, k)."""
+        return unpack(self.voxel_key)
+
+    @property
+    def label_keys(self) -> np.ndarray:
+        return unpack(self.label_key)
 
 
-def _pack(keys: np.ndarray) -> np.ndarray:
+def pack(keys: np.ndarray) -> np.ndarray:
     k = keys.astype(np.int64) + _OFFSET
     return (k[:, 0] << (2 * _BITS)) | (k[:, 1] << _BITS) | k[:, 2]
 
 
-def _unpack(packed: np.ndarray) -> np.ndarray:
+def unpack(packed: np.ndarray) -> np.ndarray:
     mask = (1 << _BITS) - 1
     return (np.stack([packed >> (2 * _BITS), (packed >> _BITS) & mask, packed & mask], axis=1)
             - _OFFSET).astype(np.int32)
@@ -123,7 +137,7 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     surface = np.isfinite(depth) & (depth > 0) & (depth < MAX_RANGE)
 
     points = back_project(depth, intr, c2w, mask=surface)        # row-major over `surface`
-    hit = _pack(np.floor(points / voxel).astype(np.int64))
+    hit = pack(np.floor(points / voxel).astype(np.int64))
 
     # Free space along sampled rays, stopping a voxel short of the surface.
     sub = np.zeros_like(surface)
@@ -139,11 +153,11 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     free_keys = np.floor(free_points / voxel).astype(np.int64)
     if free_lattice > 1:
         free_keys = free_keys[(free_keys % free_lattice == 0).all(axis=1)]
-    free = _pack(free_keys)
+    free = pack(free_keys)
 
     hit_u = np.unique(hit)
     all_u = np.union1d(hit_u, free)
-    occupied = np.isin(all_u, hit_u, assume_unique=True).astype(np.int32)
+    occupied = np.isin(all_u, hit_u, assume_unique=True).astype(np.int16)
 
     # Labelled points: one row per (voxel, category), with mean score and extent.
     labels = percept.labels[surface]
@@ -157,13 +171,13 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     n = len(pair_u)
     count = np.bincount(inverse, minlength=n)
     score = np.bincount(inverse, weights=ls, minlength=n) / np.maximum(count, 1)
-    on_seam = (np.bincount(inverse, weights=seam, minlength=n) > 0).astype(np.int32)
+    on_seam = (np.bincount(inverse, weights=seam, minlength=n) > 0).astype(np.int16)
     order = np.argsort(inverse, kind="stable")
     starts = np.searchsorted(inverse[order], np.arange(n))
     sorted_points = lp[order]
     lo = np.minimum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
     hi = np.maximum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
     uk, uc = hit_u[pair_u // 4096], pair_u % 4096
-    return FrameVoxels(keys=_unpack(all_u), occupied=occupied, label_keys=_unpack(uk),
+    return FrameVoxels(voxel_key=all_u, occupied=occupied, label_key=uk,
                        label_category=uc.astype(np.int16), label_score=score.astype(np.float32),
                        label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32), label_seam=on_seam)
