@@ -275,6 +275,32 @@ def test_a_closed_fridge_hides_what_is_in_it_and_opening_shows_it(sim):
     assert not e.metadata["lastActionSuccess"] and "not openable" in e.metadata["errorMessage"]
 
 
+def _looking_down_at(room, object_id, size=64):
+    """The object index under the centre pixel of a camera 1 m straight above the object's box."""
+    from keqa.env.render import RoomRenderer
+
+    centre = room.object(object_id).box.mean(axis=0)
+    c2w = camera.camera_to_world(centre + [0.0, 1.0, 0.0], 0.0, 90.0)
+    frame = RoomRenderer(room).render(camera.Intrinsics(size, size, 30.0), c2w)
+    return room.objects[frame.object_index[size // 2, size // 2]].object_id
+
+
+@pytest.mark.parametrize("held,holder", [
+    ("Tomato|-00.41|+00.86|-03.22", "CounterTop|-01.94|+00.98|-03.67"),      # in the sink, under the counter's slab
+    ("CreditCard|-03.67|+00.82|-03.17", "DiningTable|-03.59|+00.00|-03.26"),  # lying 4 mm into the table top
+])
+def test_what_lies_sunk_in_furniture_shows_through_a_hole_in_its_top(sim, held, holder):
+    import copy
+
+    room = sim.room
+    assert room.object(holder).holes
+    assert _looking_down_at(room, held) == held
+    whole = copy.deepcopy(room)                  # the same room drawn without holes hides it
+    for o in whole.objects:
+        o.holes = []
+    assert _looking_down_at(whole, held) == holder
+
+
 def test_an_open_drawer_slides_out_with_what_it_holds(sim):
     e = sim.reset(ROOM)
     drawer = next(o for o in sim.room.objects if o.category == "Drawer")

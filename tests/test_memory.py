@@ -21,6 +21,8 @@ TABLES = {     # the memory as readers see it: folded voxels and the frames not 
     "labels": "SELECT i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams "
               "FROM keqa.memory_voxel_labels_fused WHERE run_id = %s ORDER BY 1, 2, 3, 4",
     "steps": "SELECT step, x, y, z, yaw, horizon, voxels FROM keqa.memory_steps WHERE run_id = %s ORDER BY 1",
+    "segments": "SELECT step, voxel_key, segment, category, categories FROM keqa.memory_segments "
+                "WHERE run_id = %s ORDER BY 1",
     "objects": "SELECT object_id, category, box::text, score, voxel_count FROM keqa.perceived_objects "
                "WHERE run_id = %s ORDER BY 1",
     "relations": "SELECT subject_id, relation, object_id FROM keqa.perceived_relations WHERE run_id = %s ORDER BY 1, 2, 3",

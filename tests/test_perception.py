@@ -89,3 +89,37 @@ def test_fusing_a_look_around_and_clustering_recovers_the_objects_in_view(sim, u
     recovered = [oid for oid in wanted
                  if any(cat == truth[oid][0] and np.abs(box - truth[oid][1]).max() <= 0.03 for cat, box in perceived)]
     assert len(recovered) >= 0.8 * len(wanted), sorted(set(wanted) - set(recovered))
+
+
+def test_what_a_frame_told_apart_keeps_a_row_of_cabinets_apart(sim, url):
+    """The same look-around: with each frame's segments (what gt perception told apart, stored with
+    the frame) the cabinets seen well become one perceived cabinet each; from voxels alone (the
+    segments deleted) touching ones join."""
+    from keqa.eval.memory import match
+    from keqa.memory import objects, store
+    from keqa.perception.fusion import Pose, frame_voxels
+
+    sense = make_perception("gt")
+    seen_well: set[str] = set()
+    with psycopg.connect(url) as conn:
+        run = store.create_run(conn, ROOM, {"voxel": 0.05})
+        for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
+            event = _look(sim, yaw, horizon)
+            seen_well |= {o for o, m in event.instance_masks.items() if m.sum() >= 400}
+            store.write_frame(conn, run, step, Pose.of(event), frame_voxels(event, sense.perceive(event)))
+        objects.build(conn, run)
+
+        def cabinets(table, *key):
+            return {oid: ("Cabinet", np.array(box).reshape(2, 3)) for oid, box in conn.execute(
+                f"""SELECT object_id, ARRAY[cube_ll_coord(box, 1), cube_ll_coord(box, 2), cube_ll_coord(box, 3),
+                           cube_ur_coord(box, 1), cube_ur_coord(box, 2), cube_ur_coord(box, 3)]
+                      FROM {table} WHERE category = 'Cabinet' AND room_id = %s""" + (" AND run_id = %s" if key else ""),
+                (ROOM, *key))}
+        truth = {oid: v for oid, v in cabinets("keqa.scene_objects").items() if oid in seen_well}
+        assert len(truth) >= 3
+        with_segments = match(cabinets("keqa.perceived_objects", run.run_id), truth)
+        conn.execute("DELETE FROM keqa.memory_segments WHERE run_id = %s", (run.run_id,))
+        objects.build(conn, run)
+        voxels_alone = match(cabinets("keqa.perceived_objects", run.run_id), truth)
+        conn.rollback()
+    assert len(with_segments) >= len(truth) - 1 and len(with_segments) > len(voxels_alone)

@@ -105,6 +105,41 @@ def box_triangles(corners: np.ndarray, skip: tuple[int, int] | None = None) -> n
     return np.array(tris, dtype=np.int32)
 
 
+def box_mesh(corners: np.ndarray, skip: tuple[int, int] | None = None,
+             holes: list[tuple[float, float, float, float, bool]] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, triangles) of a box's faces, leaving out face ``skip``, with ``holes`` (room.py's
+    RoomObject.holes) cut out of its top face, and out of its bottom face where ``through``.
+
+    A face with holes is the grid cells between the holes' edges that no hole covers, each two
+    consecutive triangles (the renderer reads a face as a pair of triangles)."""
+    if not holes:
+        return corners, box_triangles(corners, skip)
+    origin, ex, ez = corners[0], corners[4] - corners[0], corners[1] - corners[0]
+    up = corners[2] - corners[0]
+    top = (1, 1) if up[1] > 0 else (1, 0)
+    vertices, triangles = [corners], []
+    for key, (a, b, c, d) in FACES.items():
+        if key == skip:
+            continue
+        cut = [h for h in holes if key == top or (key[0] == 1 and h[4])]
+        if not cut:
+            triangles += [(a, b, c), (a, c, d)]
+            continue
+        us = np.unique(np.clip([0.0, 1.0] + [x for h in cut for x in (h[0], h[2])], 0.0, 1.0))
+        vs = np.unique(np.clip([0.0, 1.0] + [x for h in cut for x in (h[1], h[3])], 0.0, 1.0))
+        base = origin + (up if key[1] == 1 else 0.0)
+        for u0, u1 in zip(us[:-1], us[1:]):
+            for v0, v1 in zip(vs[:-1], vs[1:]):
+                cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
+                if any(h[0] < cu < h[2] and h[1] < cv < h[3] for h in cut):
+                    continue
+                n = sum(len(v) for v in vertices)
+                vertices.append(np.array([base + u0 * ex + v0 * ez, base + u0 * ex + v1 * ez,
+                                          base + u1 * ex + v1 * ez, base + u1 * ex + v0 * ez]))
+                triangles += [(n, n + 1, n + 2), (n, n + 2, n + 3)]
+    return np.concatenate(vertices), np.array(triangles, dtype=np.int32)
+
+
 def _outward(corners: np.ndarray, key: tuple[int, int]) -> np.ndarray:
     face = corners[FACES[key]].mean(axis=0)
     return face - corners.mean(axis=0)
@@ -209,7 +244,7 @@ class RoomRenderer:
             for i, obj in enumerate(self.room.objects):
                 corners = obj.box_corners() + shifts.get(obj.object_id, 0.0)
                 skip = open_face(obj, self.room) if drawn_open(obj, open_ids) else None
-                triangles = box_triangles(corners, skip)
+                corners, triangles = box_mesh(corners, skip, obj.holes)
                 mesh = o3d.t.geometry.TriangleMesh()
                 mesh.vertex.positions = o3d.core.Tensor(corners.astype(np.float32))
                 mesh.triangle.indices = o3d.core.Tensor(triangles)

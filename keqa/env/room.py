@@ -28,6 +28,12 @@ ORIENTED_MATCH = 0.01      # an oriented box may poke out of the stored box by t
 # Openable receptacles that open upward (a lid, a drawer pulled out); the others open at the side.
 TOP_OPENING = ("Drawer", "Box", "Toilet", "LaundryHamper")
 ENCLOSED = 0.02            # an object whose centre is this far inside furniture's box is held in it
+# A hole over what a box holds is wider than it by twice its depth below the box's top, within
+# these bounds (metres): seen from the agent's eye height a metre or so away, rays come down at
+# about 30 degrees, so what lies in a chair's box shows from beside it, not only from above.
+HOLE_MARGIN = (0.03, 0.3)
+HOLE_SLOPE = 2.0
+SUPPORT_SHARE = 0.5        # a board covering this share of a box's top (a side table's shelf) is no hole
 
 
 @dataclass
@@ -44,6 +50,9 @@ class RoomObject:
     openable: bool = False               # has an isOpen state (OpenObject/CloseObject apply)
     default_open: bool = False
     opening: str | None = None           # the face drawn open: 'top' | 'side'; an openable's only while open
+    # Holes in the top face over what the box holds: (u0, v0, u1, v1, through) as fractions of the
+    # box's own x and z edges (corner 0 to 4, 0 to 1); ``through`` cuts the bottom face too.
+    holes: list[tuple[float, float, float, float, bool]] = field(default_factory=list)
 
     def box_corners(self) -> np.ndarray:
         return self.corners if self.corners is not None else geometry.corners(self.box)
@@ -169,6 +178,7 @@ def load_room(room_id: str, url: str | None = None) -> Room:
             obj.corners = _oriented(obj, defaults.get(object_id))
         objects.append(obj)
     _openings(objects)
+    _holes(objects)
     floors = [o for o in objects if o.category == "Floor"]
     if not floors:
         raise BadInput(f"room {room_id} has no Floor object to stand on")
@@ -212,6 +222,56 @@ def _openings(objects: list[RoomObject]) -> None:
                       & (volumes < volumes[k]))
             if inside.any():
                 obj.opening = "side"
+
+
+def _upright_frame(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(origin, x edge, z edge) of a box whose own y axis is vertical (None if it is tilted)."""
+    up = corners[2] - corners[0]
+    if abs(up[1]) < 0.999 * np.linalg.norm(up):
+        return None
+    return corners[0], corners[4] - corners[0], corners[1] - corners[0]
+
+
+def _holes(objects: list[RoomObject]) -> None:
+    """Holes in the top face of boxes over the objects sunk in them, so that those show.
+
+    Objects are their boxes here, and a box drawn whole hides what lies inside it: a pen on a
+    chair's seat (the box reaches up to the backrest), a book on a bed below its headboard, a
+    credit card lying a few millimetres into a table top, a sink set into a counter. In AI2-THOR
+    their meshes leave those in view. So a piece of furniture that has no door or lid of its own
+    (openables keep theirs; open-top containers have no top) gets a hole in its top face over
+    each object whose centre lies in its footprint below its top, and cut through its bottom too
+    where the object reaches below it (the sink under a counter's slab). The box is drawn hollow
+    (its faces only), so through the hole one sees what it holds. Boards that cover most of the
+    box's top (a side table's lower shelf) cut no hole: what stands on the table top would float.
+    """
+    kinds = thor.receptacle_kinds()
+    solid = [o for o in objects if not o.structural]
+    boxes = np.array([o.box for o in solid]).reshape(-1, 2, 3)
+    centres = boxes.mean(axis=1)
+    areas = (boxes[:, 1, 0] - boxes[:, 0, 0]) * (boxes[:, 1, 2] - boxes[:, 0, 2])   # footprints
+    for k, obj in enumerate(solid):
+        if obj.openable or obj.pickupable or obj.opening == "top":
+            continue
+        frame = _upright_frame(obj.box_corners())
+        if frame is None:
+            continue
+        origin, ex, ez = frame
+        top, bottom = obj.box[1, 1], obj.box[0, 1]
+        held = (centres[:, 1] < top) & (boxes[:, 1, 1] > bottom) & (areas < areas[k])
+        for q in np.flatnonzero(held):
+            other = solid[q]
+            if areas[q] > SUPPORT_SHARE * areas[k] and kinds.get(other.category, (None,))[0] != "in":
+                continue
+            rel = other.box_corners() - origin
+            u, v = rel @ ex / (ex @ ex), rel @ ez / (ez @ ez)
+            cu, cv = (centres[q] - origin) @ ex / (ex @ ex), (centres[q] - origin) @ ez / (ez @ ez)
+            if not (0.0 < cu < 1.0 and 0.0 < cv < 1.0):
+                continue
+            margin = float(np.clip(HOLE_SLOPE * (top - other.box[1, 1]), *HOLE_MARGIN))
+            mu, mv = margin / np.linalg.norm(ex), margin / np.linalg.norm(ez)
+            obj.holes.append((max(0.0, u.min() - mu), max(0.0, v.min() - mv), min(1.0, u.max() + mu),
+                              min(1.0, v.max() + mv), bool(other.box[0, 1] < bottom + 1e-3)))
 
 
 def _shell(extent: np.ndarray, floor_y: float, ceiling_y: float) -> list[RoomObject]:

@@ -7,10 +7,14 @@ more than ``SEAM_SHARE`` of that category's observations in it lay on a seam bet
 instances of the category (migration 0010): such voxels are left out, which cuts two drawers side
 by side apart (their boxes stop at the last voxel before the seam: up to one voxel short there).
 
-Occupied voxels of one category connect when within ``LINK`` voxels of each other along every
-axis (1, the default, is the 26-neighbourhood: a shared face, edge or corner; 2 also bridges a
-one-voxel gap, which mends surfaces seen at grazing angles but merges neighbours such as a row of
-vases, and measured worse); each connected component of at least ``min_voxels`` voxels is an
+Which voxels make one object: where the perception told instances apart (gt, noisy), what each
+frame segmented (migration 0012; keqa.memory.segments.associate joins what a frame saw as one and
+keeps apart what a frame saw as two: on the 12 test rooms' gt scans object precision 0.917 ->
+0.992 and recall 0.917 -> 0.964 against voxels alone). Otherwise (learned perception, and runs
+made before 0012) occupied voxels of one category connect when within ``LINK`` voxels of each
+other along every axis (1, the default, is the 26-neighbourhood: a shared face, edge or corner; 2
+also bridges a one-voxel gap, which mends surfaces seen at grazing angles but merges neighbours
+such as a row of vases, and measured worse). Each object of at least ``min_voxels`` voxels is an
 object ``Category|pN`` (N numbered from 1 per category, in the order of the component's lowest
 voxel key, so the same memory gives the same ids). Its box is the extent of the surface points
 seen in its voxels (migration 0009 explains why not the voxel bounds; a voxel written before that
@@ -30,6 +34,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from keqa.memory import segments
 from keqa.memory.store import OCCUPANCY, Run
 from keqa.scenes import relations
 
@@ -50,30 +55,40 @@ _LABELLED = """
     ) s WHERE share >= %(share)s AND NOT seam ORDER BY i, j, k, category"""
 
 
-def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK) -> list[dict]:
-    """Objects from (i, j, k, category, share, x0, y0, z0, x1, y1, z1) rows of labelled voxels."""
-    by_category: dict[str, list[tuple]] = {}
-    for row in rows:
-        by_category.setdefault(row[3], []).append(row[:5] + row[6:])   # the seam flag is no longer needed
+def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK, frames=None) -> list[dict]:
+    """Objects from (i, j, k, category, share, seam, x0, y0, z0, x1, y1, z1) rows of labelled voxels.
+
+    With ``frames`` (keqa.memory.segments.read: what perception told apart, frame by frame), voxels
+    join into objects as keqa.memory.segments.associate says; without (a perception that does not
+    tell instances apart), voxels of a category within ``link`` of each other connect."""
+    if not rows:
+        return []
+    keys = np.array([r[:3] for r in rows], dtype=np.int64)
+    category = np.array([r[3] for r in rows], dtype=object)
+    share = np.array([r[4] for r in rows], dtype=float)
+    lo = np.array([r[6:9] for r in rows], dtype=float)
+    hi = np.array([r[9:12] for r in rows], dtype=float)
+    if frames:
+        component = segments.associate(keys, category, frames)
+    else:
+        component = np.full(len(rows), -1, dtype=np.int64)
+        for c in sorted(set(category)):
+            members = np.flatnonzero(category == c)
+            pairs = cKDTree(keys[members]).query_pairs(r=link, p=np.inf, output_type="ndarray")
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(members),) * 2)
+            component[members] = connected_components(graph, directed=False)[1] + component.max() + 1
     objects = []
-    for category in sorted(by_category):
-        group = by_category[category]
-        keys = np.array([r[:3] for r in group], dtype=np.int64)
-        share = np.array([r[4] for r in group], dtype=float)
-        lo = np.array([r[5:8] for r in group], dtype=float)
-        hi = np.array([r[8:11] for r in group], dtype=float)
-        pairs = cKDTree(keys).query_pairs(r=link, p=np.inf, output_type="ndarray")
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(keys), len(keys)))
-        n, component = connected_components(graph, directed=False)
-        found = []
-        order = np.argsort(component, kind="stable")
-        for members in np.split(order, np.flatnonzero(np.diff(component[order])) + 1):
-            if len(members) < min_voxels:
-                continue
-            first = min(map(tuple, keys[members].tolist()))   # components are disjoint: no ties
-            found.append((first, members))
-        for number, (_, members) in enumerate(sorted(found, key=lambda f: f[0]), start=1):
-            objects.append({"object_id": f"{category}|p{number}", "category": category,
+    found: dict[str, list] = {}
+    order = np.argsort(component, kind="stable")
+    order = order[component[order] >= 0]
+    for members in np.split(order, np.flatnonzero(np.diff(component[order])) + 1):
+        if len(members) < min_voxels:
+            continue
+        first = min(map(tuple, keys[members].tolist()))   # components are disjoint: no ties
+        found.setdefault(category[members[0]], []).append((first, members))
+    for c in sorted(found):
+        for number, (_, members) in enumerate(sorted(found[c], key=lambda f: f[0]), start=1):
+            objects.append({"object_id": f"{c}|p{number}", "category": c,
                             "lo": lo[members].min(axis=0), "hi": hi[members].max(axis=0),
                             "score": float(share[members].mean()), "voxel_count": int(len(members))})
     return objects
@@ -87,7 +102,7 @@ def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int = MIN_VO
     conn.execute("ANALYZE keqa.memory_voxels, keqa.memory_voxel_labels")
     rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel, "occ": occupancy,
                                     "share": min_share, "seam": seam_share}).fetchall()
-    objects = cluster(rows, min_voxels, link)
+    objects = cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
     with conn.transaction():
         conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",
                      (run.room_id, run.run_id))   # their relations go with them (ON DELETE CASCADE)

@@ -146,6 +146,10 @@ _FRAME = """
     VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(occupied)b, %(label_key)b, %(category)b, %(categories)s,
             %(score)b, %(x0)b, %(y0)b, %(z0)b, %(x1)b, %(y1)b, %(z1)b, %(seam)b)"""
 
+_SEGMENTS = """
+    INSERT INTO keqa.memory_segments (room_id, run_id, step, voxel_key, segment, category, categories)
+    VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(segment)b, %(category)b, %(categories)s)"""
+
 # A fold: the pending frames' sums (the views of migration 0011) added to the voxel tables, in key
 # order, and the frames deleted.
 _FOLD_VOXELS = """
@@ -194,6 +198,11 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
             "x0": column(lo[:, 0]), "y0": column(lo[:, 1]), "z0": column(lo[:, 2]),
             "x1": column(hi[:, 0]), "y1": column(hi[:, 1]), "z1": column(hi[:, 2]),
             "seam": _Array(fv.label_seam.astype(np.int16))})
+        if fv.segment_key is not None:      # kept for the run's life: clustering reads them all
+            seg_used, seg_category = np.unique(fv.segment_category, return_inverse=True)
+            conn.execute(_SEGMENTS, base | {
+                "step": step, "voxel_key": _Array(fv.segment_key), "segment": _Array(fv.segment.astype(np.int16)),
+                "category": _Array(seg_category.astype(np.int16).ravel()), "categories": [names[c] for c in seg_used]})
         if (step + 1) % FOLD_EVERY == 0:
             _fold(conn, run)
         if before_commit is not None:

@@ -85,6 +85,11 @@ class FrameVoxels:
     label_lo: np.ndarray      # (M, 3) float32: the points' extent in the voxel
     label_hi: np.ndarray
     label_seam: np.ndarray    # (M,) int16: 1 where a seam pixel of the category fell in the voxel
+    # What the perception told apart (None where it does not number instances): per (voxel,
+    # category) that one instance alone held in this frame, that instance's per-frame number.
+    segment_key: np.ndarray | None = None       # (S,) int64
+    segment: np.ndarray | None = None           # (S,) int16
+    segment_category: np.ndarray | None = None  # (S,) int16: index into perception.categories()
 
     @property
     def keys(self) -> np.ndarray:
@@ -126,6 +131,17 @@ def seams(labels: np.ndarray, instances: np.ndarray | None) -> np.ndarray:
         out[a] |= meet
         out[b] |= meet
     return out
+
+
+def segments_of(keys: np.ndarray, labels: np.ndarray, instances: np.ndarray):
+    """(voxel keys, instance numbers, categories): the unique (voxel, category, instance) of labelled
+    surface points, less the (voxel, category) pairs two instances share (a seam says nothing of
+    which is which)."""
+    voxels, voxel = np.unique(keys, return_inverse=True)
+    triple = np.unique((voxel.ravel() * 4096 + labels.astype(np.int64)) * 65536 + instances)  # voxel, category, instance
+    _, first, count = np.unique(triple // 65536, return_index=True, return_counts=True)
+    alone = triple[first[count == 1]]
+    return voxels[alone // 65536 // 4096], (alone % 65536).astype(np.int16), (alone // 65536 % 4096).astype(np.int16)
 
 
 def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
@@ -178,6 +194,12 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     lo = np.minimum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
     hi = np.maximum.reduceat(sorted_points, starts, axis=0) if n else np.zeros((0, 3))
     uk, uc = hit_u[pair_u // 4096], pair_u % 4096
+    segment = (None,) * 3
+    if percept.instances is not None:
+        instances = percept.instances[surface][keep]
+        own = instances >= 0
+        segment = segments_of(hit[keep][own], lc[own], instances[own])
     return FrameVoxels(voxel_key=all_u, occupied=occupied, label_key=uk,
                        label_category=uc.astype(np.int16), label_score=score.astype(np.float32),
-                       label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32), label_seam=on_seam)
+                       label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32), label_seam=on_seam,
+                       segment_key=segment[0], segment=segment[1], segment_category=segment[2])

@@ -1,0 +1,1 @@
+DROP TABLE keqa.memory_segments;
