@@ -7,11 +7,11 @@ one process on one core: a seeded random walk of ai2thor actions (moves, turns, 
 down), each step's RGB frame, depth and instance segmentation taken from the event, as an
 agent loop reads them. Twice: as the Controller runs (it keeps recent views, so a view seen
 again, after four turns or a step back, is not rendered again), cold (every step rendered,
-adaptively: rays through every other pixel, blocks on one face filled from its plane), and cold
-with a ray through every pixel.
-Then the render alone: raycasting, and raycasting with shading, at a fixed pose. Steps per
-CPU-second (process time) say what one core would give where the machine is shared and wall
-time is not. ai2thor itself does about 13 actions/s per thread.
+adaptively: rays through every 4th pixel of every 4th row, blocks on one face filled from its
+plane, the rest refined to 2x2 blocks and single pixels), and cold with a ray through every pixel.
+Then the render alone: raycasting, and raycasting with shading, at a fixed pose (median wall
+time, and mean CPU time). Steps per CPU-second (process time) say what one core would give where
+the machine is shared and wall time is not. ai2thor itself does about 13 actions/s per thread.
 """
 
 from __future__ import annotations
@@ -59,14 +59,18 @@ def render_alone(room: str, size: int, repeats: int = 100) -> dict:
     intr = camera.Intrinsics(size, size, 90.0)
     out = {}
     for exact in (False, True):
-        cast, full = [], []
+        cast, full, cast_cpu, shade_cpu = [], [], 0.0, 0.0
         for _ in range(repeats):
-            t = time.perf_counter()
+            t, p = time.perf_counter(), time.process_time()
             view = c.renderer.render(intr, c2w, c.open_ids, exact=exact)
             cast.append((time.perf_counter() - t) * 1000)
+            cast_cpu += time.process_time() - p
             view.rgb
             full.append((time.perf_counter() - t) * 1000)
-        out["exact" if exact else "adaptive"] = {"raycast": summary(cast), "raycast_and_shade": summary(full)}
+            shade_cpu += time.process_time() - p
+        out["exact" if exact else "adaptive"] = {"raycast": summary(cast), "raycast_and_shade": summary(full),
+                                                 "raycast_cpu_ms": round(1000 * cast_cpu / repeats, 2),
+                                                 "raycast_and_shade_cpu_ms": round(1000 * shade_cpu / repeats, 2)}
     c.stop()
     return out
 
@@ -106,8 +110,9 @@ def main() -> None:
               f"({r['refused_moves']} moves refused by collisions)")
     for room, r in out["render"].items():
         for mode in ("adaptive", "exact"):
-            print(f"  render alone, {room:16s} {mode:8s} raycast median {r[mode]['raycast']['median_ms']:.2f} ms, "
-                  f"with shading {r[mode]['raycast_and_shade']['median_ms']:.2f} ms")
+            print(f"  render alone, {room:16s} {mode:8s} raycast median {r[mode]['raycast']['median_ms']:.2f} ms "
+                  f"({r[mode]['raycast_cpu_ms']:.2f} ms CPU), with shading "
+                  f"{r[mode]['raycast_and_shade']['median_ms']:.2f} ms ({r[mode]['raycast_and_shade_cpu_ms']:.2f} ms CPU)")
 
 
 if __name__ == "__main__":

@@ -163,6 +163,114 @@ def test_adaptive_rendering_agrees_with_a_ray_through_every_pixel(sim, size):
         assert np.allclose(exact.depth[same], fast.depth[same], atol=1e-4)
 
 
+def _walk_views(c: Controller, n: int):
+    """n camera poses of a seeded random walk (moves, turns, looks), as an agent sees the room."""
+    import random
+
+    rng = random.Random(0)
+    actions = ["MoveAhead", "MoveAhead", "MoveBack", "MoveLeft", "RotateLeft", "RotateRight", "LookUp", "LookDown"]
+    return [c.step(action=rng.choice(actions)).camera_to_world for _ in range(n)]
+
+
+def test_hierarchical_casting_is_as_exact_as_2x2_blocks_and_casts_far_fewer_rays(sim, monkeypatch):
+    from keqa.env import render
+
+    sim.reset(ROOM)
+    intr, views = sim.intrinsics, _walk_views(sim, 24)
+    rays = []
+    cast = render.RoomRenderer._cast
+    monkeypatch.setattr(render.RoomRenderer, "_cast", staticmethod(lambda s, c, d: rays.append(len(d)) or cast(s, c, d)))
+    exact = [sim.renderer.render(intr, c2w, sim.open_ids, exact=True).object_index for c2w in views]
+
+    def misses(levels, guard=True):
+        renderer = render.RoomRenderer(sim.room)
+        renderer._grids[intr] = render._Grid(intr, levels)
+        if not guard:
+            monkeypatch.setattr(render, "_guard", lambda scene, cam, rot, intrinsics, level:
+                                np.zeros((level.sh - 1, level.sw - 1), dtype=bool))
+        rays.clear()
+        wrong = sum(int((renderer.render(intr, c2w, sim.open_ids).object_index != e).sum())
+                    for c2w, e in zip(views, exact))
+        monkeypatch.setattr(render, "_guard", _guard)
+        return wrong, sum(rays) / len(views)
+
+    _guard = render._guard
+    pixels = len(views) * intr.width * intr.height
+    two_by_two, two_by_two_rays = misses(1)
+    hierarchical, hierarchical_rays = misses(2)
+    unguarded, _ = misses(2, guard=False)
+    assert render.ADAPTIVE_LEVELS == 2
+    # 99.99% of pixels as exact rendering, as 2x2 blocks alone give (the 4x4 blocks unguarded: 99.986%)
+    assert hierarchical <= 1e-4 * pixels
+    assert hierarchical <= two_by_two + 5e-6 * pixels
+    assert unguarded > hierarchical                          # what the guard is for: thin faces, corners
+    assert hierarchical_rays < 0.2 * intr.width * intr.height < two_by_two_rays
+
+
+def test_adaptive_rgb_is_exact_rgb_up_to_float_rounding(sim):
+    sim.reset(ROOM)
+    for c2w in _walk_views(sim, 6):
+        exact = sim.renderer.render(sim.intrinsics, c2w, sim.open_ids, exact=True)
+        fast = sim.renderer.render(sim.intrinsics, c2w, sim.open_ids)
+        same = exact.object_index == fast.object_index
+        diff = np.abs(exact.rgb.astype(int) - fast.rgb).max(axis=-1)[same]
+        # the grain's cells flip where a float rounding puts a point on the other side of a cell's
+        # edge (everywhere on a plane that lies on one, as the floor at y = 0 does)
+        assert np.median(diff) == 0 and (diff <= 1).mean() > 0.9
+
+
+def test_shading_is_its_formula(sim):
+    """RGB as render.py's docstring has it, worked out plainly per pixel from the exact hit."""
+    from keqa.env.render import GRAIN_CELL
+
+    sim.reset(ROOM)
+    r = sim.renderer
+    intr = camera.Intrinsics(96, 72)
+    for c2w in _walk_views(sim, 3):
+        frame = r.render(intr, c2w, sim.open_ids, exact=True)
+        scene = r.scene(sim.open_ids)
+        cam = c2w[:3, 3]
+        _, directions = camera.rays(intr, c2w)
+        ids, depth = frame.object_index, frame.depth.astype(float)
+        points = cam + directions * depth[..., None]
+        hit = r.scene(sim.open_ids).raycasting.cast_rays(open3d().core.Tensor(
+            np.concatenate([np.broadcast_to(cam, directions.shape), directions], axis=-1).astype(np.float32)))
+        tri = scene.offsets[ids] + hit["primitive_ids"].numpy().astype(np.int64)
+        n, c = scene.normals[tri], scene.planes[tri]
+        towards = -np.sign(c - n @ cam)
+        to_light = r.light_pos - points
+        dist2 = (to_light ** 2).sum(axis=-1)
+        lambert = np.maximum(towards * (n * to_light).sum(axis=-1), 0) / np.sqrt(dist2)
+        light = r.ambient + lambert * 1.6 / (1 + 0.15 * dist2)
+        stripes = np.sin((points * r.stripe_dir[ids]).sum(axis=-1)) * r.stripe_amp[ids]
+        cell = np.floor(points / GRAIN_CELL).astype(np.int64)
+        grain = ((cell[..., 0] * 73856093) ^ (cell[..., 1] * 19349663) ^ (cell[..., 2] * 83492791)) & 255
+        expected = np.minimum(r.base[ids] * ((stripes + grain * 0.08 / 255 + 0.92) * light)[..., None], 255)
+        diff = np.abs(frame.rgb - expected)
+        assert frame.rgb.dtype == np.uint8 and frame.rgb.flags.c_contiguous
+        assert np.median(diff) < 1 and (diff.max(axis=-1) <= 2).mean() > 0.9
+
+
+def test_visibility_is_a_near_pixel_of_the_object(sim):
+    """metadata's visible: some pixel of the object with depth x ray length within 1.5 m."""
+    sim.reset(ROOM)
+    limit = sim._depth_limit()
+    lengths = sim.intrinsics.ray_lengths
+    assert (limit.astype(np.float64) * lengths <= sim.visibility_distance).all()
+    assert (np.nextafter(limit, np.float32(np.inf)).astype(np.float64) * lengths > sim.visibility_distance).all()
+    seen = 0
+    for c2w in _walk_views(sim, 12):
+        e = sim.last_event
+        index = e.instance_ids
+        near = e.depth_frame * lengths <= sim.visibility_distance
+        expected = np.bincount(index[near & (index >= 0)], minlength=len(sim.room.objects)) > 0
+        visible = {o["objectId"] for o in e.metadata["objects"] if o["visible"]}
+        assert visible == {sim.room.objects[i].object_id for i in np.flatnonzero(expected)
+                           if sim.room.objects[i].category not in ("Wall", "Ceiling")}
+        seen += len(visible)
+    assert seen > 0
+
+
 @pytest.mark.parametrize("room", ROOMS)
 def test_back_projected_pixels_land_on_the_boxes_of_their_objects(url, room):
     c = Controller(scene=room, width=160, height=120, database_url=url)

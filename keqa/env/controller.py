@@ -477,10 +477,7 @@ class Controller:
     def _observe(self, agent_id: int, action: str, ok: bool, message: str, value=None) -> Event:
         agent = self.agents[agent_id]
         view, c2w = self._render(agent)
-        index = view.object_index
-        n = len(self.room.objects)
-        near = view.depth * self.intrinsics.ray_lengths <= self.visibility_distance
-        visible = np.bincount(index[near & (index >= 0)], minlength=n) > 0
+        visible = self._visible(view)
         cam = c2w[:3, 3]
         entries, centres, indices = self._entries()
         distance = np.linalg.norm(centres - cam, axis=1).tolist()
@@ -498,6 +495,33 @@ class Controller:
             "actionReturn": value,
         }
         return Event(self, agent_id, view, metadata, self.intrinsics, c2w)
+
+    def _visible(self, view: Frame) -> np.ndarray:
+        """(objects,) whether each object has a pixel in the view within visibility_distance of
+        the camera (distance = depth * the pixel's ray length)."""
+        n = len(self.room.objects)
+        # Object index where near, -1 elsewhere (and where nothing was hit: depth 0, index -1)
+        near = np.where(view.depth <= self._depth_limit(), view.object_index, -1).ravel()
+        # The objects present are those that begin a run of equal values in row-major order:
+        # far fewer than the pixels, so counting them is cheap.
+        starts = np.flatnonzero(near[1:] != near[:-1])
+        present = np.concatenate([near[:1], near[starts + 1]])
+        return np.bincount(present + 1, minlength=n + 1)[1:] > 0
+
+    def _depth_limit(self) -> np.ndarray:
+        """(H, W) float32: the greatest depth d with d * ray_length <= visibility_distance, as
+        numpy works that product out (float32 depth times float64 ray length), pixel by pixel."""
+        if getattr(self, "_limit_for", None) != (self.intrinsics, self.visibility_distance):
+            lengths = self.intrinsics.ray_lengths
+            limit = (self.visibility_distance / lengths).astype(np.float32)
+            for _ in range(4):   # a float32 step or two either way of the float64 quotient
+                over = limit.astype(np.float64) * lengths > self.visibility_distance
+                limit[over] = np.nextafter(limit[over], np.float32(0))
+                up = np.nextafter(limit, np.float32(np.inf))
+                fits = up.astype(np.float64) * lengths <= self.visibility_distance
+                limit[fits] = up[fits]
+            self._limit, self._limit_for = limit, (self.intrinsics, self.visibility_distance)
+        return self._limit
 
     def _wrap(self, agent_id: int) -> Event | MultiAgentEvent:
         return self._events[0] if self.agent_count == 1 else MultiAgentEvent(agent_id, list(self._events))
