@@ -59,9 +59,10 @@ def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
     cpu = {"client": 0.0, "backend": 0.0}
     b_start = _backend_cpu(conn)
     try:
-        for step, event in enumerate(events):
+        for step, (shot, event) in enumerate(zip(shots, events)):
             t0, c0 = time.perf_counter(), time.process_time()
-            fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE, DEFAULT_FREE_LATTICE)
+            fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE, DEFAULT_FREE_LATTICE,
+                              moved=shot.moved)
             t1 = time.perf_counter()
             store.write_frame(conn, run, step, Pose.of(event), fv)
             t2 = time.perf_counter()

@@ -478,3 +478,23 @@ def test_cli_bad_input_is_one_clear_line(url, tmp_path, args, message):
     done = _keqa("env", "render", *args, "--out", str(tmp_path))
     assert done.returncode != 0
     assert message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_drawer_stops_short_of_what_stands_in_its_way():
+    """A drawer slides toward the room's centre by 0.8 of its depth, unless a box stands in its way
+    (a table in front of the counter): then it stops 1 cm short of it. Its cabinet does not stop it."""
+    from keqa.env.render import DRAWER_CLEARANCE, drawer_shift
+    from keqa.env.room import Room, RoomObject
+
+    def obj(object_id, low, high, **kw):
+        box = np.array([low, high], dtype=float)
+        return RoomObject(object_id, object_id.split("|")[0], box, box.mean(axis=0), np.zeros(3), None, False, **kw)
+
+    drawer = obj("Drawer|a", [0.0, 0.7, 0.0], [0.5, 0.85, 0.5], openable=True)
+    cabinet = obj("Cabinet|a", [0.0, 0.0, 0.0], [0.5, 0.9, 0.5])
+    floor = obj("Floor|a", [-1.0, -0.1, -1.0], [5.0, 0.0, 5.0], structural=True)
+    room = Room("R", 1, [drawer, cabinet, floor], None, None, 0.0, np.array([[-1.0, -1.0], [5.0, 5.0]]), 2.5)
+    assert drawer_shift(drawer, room) == pytest.approx([0.0, 0.0, 0.4])      # free: 0.8 of its 0.5 m depth
+    table = obj("DiningTable|a", [-0.2, 0.0, 0.75], [1.0, 0.8, 1.5])
+    room = Room("R", 1, [drawer, cabinet, table, floor], None, None, 0.0, np.array([[-1.0, -1.0], [5.0, 5.0]]), 2.5)
+    assert drawer_shift(drawer, room) == pytest.approx([0.0, 0.0, 0.25 - DRAWER_CLEARANCE])

@@ -105,6 +105,31 @@ def test_a_run_killed_mid_frame_keeps_the_frames_before_and_resumes_to_the_same_
         assert memory_of(conn, run_id) == full[1]
 
 
+def test_a_noisy_scan_keeps_its_flags_and_resumes_with_them(url):
+    """Noisy perception with flags of its own: the run records them, and a resumed run perceives
+    with them (the same memory as one scan that never stopped)."""
+    from keqa.memory import store
+    from keqa.memory.scan import scan
+
+    flags = {"miss": 0.3, "false_label": 0.1, "seed": 7}
+    with psycopg.connect(url) as conn:
+        whole, _ = scan(conn, ROOM, perception="noisy", spacing=SPACING, perception_flags=flags)
+        settings = store.get_run(conn, whole.run_id).settings["perception"]
+        assert settings["mode"] == "noisy" and settings["flags"] == flags and settings["miss"] == 0.3
+        part, _ = scan(conn, ROOM, perception="noisy", spacing=SPACING, perception_flags=flags, max_steps=9)
+        scan(conn, resume=part.run_id)
+        resumed, uninterrupted = memory_of(conn, part.run_id), memory_of(conn, whole.run_id)
+        # Noisy scores are not all 1: their sums (a voxel's score, an object's mean share) may differ
+        # in the last bits with the order PostgreSQL adds them in; everything else is equal row for row.
+        for m in (resumed, uninterrupted):
+            m["labels"] = [row[:4] + (round(row[4], 4),) + row[5:] for row in m["labels"]]
+            m["objects"] = [row[:3] + (round(row[3], 4),) + row[4:] for row in m["objects"]]
+        assert resumed == uninterrupted
+        default, _ = scan(conn, ROOM, perception="noisy", spacing=SPACING)     # the default rates
+        assert store.get_run(conn, default.run_id).settings["perception"]["flags"] == {}
+        assert memory_of(conn, default.run_id)["labels"] != memory_of(conn, whole.run_id)["labels"]
+
+
 def test_export_writes_a_ply_open3d_reads_back_and_a_topdown_png(url, full, tmp_path):
     from PIL import Image
 
@@ -231,6 +256,10 @@ def _keqa(*args):
     (["scan", "--scene", "FloorPlan9999_v0"], 2, "error: "),
     (["scan", "--scene", ROOM, "--perception", "sonar"], 2, "error: unknown perception mode 'sonar'"),
     (["scan", "--resume", "999999"], 2, "error: no memory run 999999"),
+    (["scan", "--scene", ROOM, "--perception-flag", "miss"], 2, "error: a perception flag is KEY=VALUE, not 'miss'"),
+    (["scan", "--scene", ROOM, "--perception", "noisy", "--perception-flag", "miss=2"], 2,
+     "error: noisy perception: miss=2 must be a rate in [0, 1]"),
+    (["eval", "memory", "--perception", "noisy", "--perception-flag", "fog=1"], 2, "error: perception 'noisy': "),
 ])
 def test_cli_errors_are_one_clear_line(url, args, code, message):
     out = _keqa(*args)

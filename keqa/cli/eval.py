@@ -86,6 +86,8 @@ def paraphrases(
 @app.command()
 def memory(
     perception: str = typer.Option("gt", "--perception", help="Perception mode: gt, noisy, learned."),
+    flag: list[str] = typer.Option(None, "--perception-flag", metavar="KEY=VALUE",
+                                   help="A flag of the perception mode (repeat for more), as keqa scan takes."),
     rooms: int = typer.Option(10, "--rooms", min=1, help="Test rooms to scan (every test FloorPlan once per 20)."),
     voxel: float = typer.Option(0.05, "--voxel", help="Voxel size in metres."),
     rescan: bool = typer.Option(False, "--rescan", help="Scan again even where a finished scan exists."),
@@ -99,18 +101,24 @@ def memory(
     from keqa.eval.memory import evaluate
     from keqa.perception.fusion import check_voxel
 
+    from keqa.perception import make_perception
+    from keqa.perception.base import parse_flags
+
     check_voxel(voxel)
+    flags = parse_flags(flag)
+    make_perception(perception, **flags)     # a bad mode or flag is an error now, not after a scan
     bar = None if quiet or as_json else tqdm(total=rooms, desc="rooms", unit="room")
     with connect() as conn:
         report = evaluate(conn, perception, rooms, voxel, rescan,
-                          progress=(lambda *_: bar.update(1)) if bar is not None else None)
+                          progress=(lambda *_: bar.update(1)) if bar is not None else None, flags=flags)
     if bar is not None:
         bar.close()
     if as_json:
         print(json.dumps(report, indent=2))
         return
     fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731
-    console.print(f"{report['rooms']} test rooms, perception {perception}, voxel {voxel} m, full scan")
+    console.print(f"{report['rooms']} test rooms, perception {perception}"
+                  + "".join(f" {k}={v}" for k, v in flags.items()) + f", voxel {voxel} m, full scan")
     console.print(f"objects: precision {fmt(report['object_precision'])}, recall {fmt(report['object_recall'])} "
                   f"({report['objects']['matched']} matched of {report['objects']['perceived']} perceived, "
                   f"{report['objects']['truth']} in the ground truth)")

@@ -11,6 +11,7 @@ from rich.table import Table
 
 from keqa.db import connect, migrate
 from keqa.perception import MODES
+from keqa.perception.base import parse_flags
 from keqa.perception.fusion import DEFAULT_VOXEL, check_voxel
 
 app = typer.Typer(help="A memory run: list, show, export as a point cloud or a top-down image.",
@@ -21,6 +22,10 @@ console = Console()
 def scan(
     scene: str = typer.Option(None, "--scene", help="The room to scan, e.g. FloorPlan28_v3."),
     perception: str = typer.Option("gt", "--perception", help=f"Perception mode: {', '.join(MODES)}."),
+    flag: list[str] = typer.Option(None, "--perception-flag", metavar="KEY=VALUE",
+                                   help="A flag of the perception mode (repeat for more): noisy's miss=0.2, "
+                                        "false_label, erode, dilate, score_noise, confusion=random, seed; "
+                                        "learned's threshold=0.3, checkpoint=PATH."),
     voxel: float = typer.Option(DEFAULT_VOXEL, "--voxel", help="Voxel size in metres."),
     resume: int = typer.Option(None, "--resume", help="Continue this interrupted run."),
     max_steps: int = typer.Option(None, "--max-steps", min=1,
@@ -34,6 +39,7 @@ def scan(
     from keqa.memory.scan import scan as run_scan
 
     check_voxel(voxel)
+    flags = parse_flags(flag)
     migrate.migrate()
     bar = None
 
@@ -48,7 +54,7 @@ def scan(
     with connect() as conn:
         try:
             run, built = run_scan(conn, scene, perception=perception, voxel=voxel, resume=resume,
-                                  max_steps=max_steps, progress=progress)
+                                  max_steps=max_steps, progress=progress, perception_flags=flags)
         finally:
             if bar is not None:
                 bar.close()

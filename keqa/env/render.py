@@ -35,6 +35,7 @@ from keqa.env.o3d import open3d
 from keqa.env.room import Room, RoomObject
 
 DRAWER_PULL = 0.8     # an open drawer comes out by this fraction of its depth
+DRAWER_CLEARANCE = 0.01   # metres it stops short of what is in its way
 GRAIN_CELL = 0.015    # metres: the texture's grain
 CAST_THREADS = 1      # open3d's cast_rays threads: one (a step's casts are small; the process is one core's)
 ADAPTIVE_LEVELS = 2   # adaptive casting: rays through every 4th pixel of every 4th row first, then refined
@@ -178,7 +179,27 @@ def drawer_shift(obj: RoomObject, room: Room) -> np.ndarray:
     sides = [k for k in FACES if k[0] != 1]
     best = max(sides, key=lambda k: float(_outward(corners, k) @ towards) / np.linalg.norm(_outward(corners, k)))
     n = _outward(corners, best)
-    return 2.0 * n * DRAWER_PULL   # the face is half the box's depth from its centre
+    shift = 2.0 * n * DRAWER_PULL   # the face is half the box's depth from its centre
+    # It stops short of what stands in its way (a table in front of the counter): a drawer never
+    # slides into another object's box. Boxes it starts in (its cabinet, the counter's slab above
+    # it) and what it holds do not stop it.
+    axis = int(np.argmax(np.abs(shift)))
+    lateral = [a for a in range(3) if a != axis]
+    box = obj.box
+    held = {o.object_id for o in room.children(obj.object_id)}
+    room_for = abs(shift[axis])
+    for other in room.objects:
+        if other.structural or other.object_id == obj.object_id or other.object_id in held:
+            continue
+        b = other.box
+        if ((b[0] < box[1] - 1e-3) & (b[1] > box[0] + 1e-3)).all():       # it starts inside that box
+            continue
+        if not all(b[0, a] < box[1, a] - 1e-3 and b[1, a] > box[0, a] + 1e-3 for a in lateral):
+            continue
+        gap = b[0, axis] - box[1, axis] if shift[axis] > 0 else box[0, axis] - b[1, axis]
+        if gap >= -1e-3:
+            room_for = min(room_for, max(0.0, gap - DRAWER_CLEARANCE))
+    return shift * (room_for / abs(shift[axis]))
 
 
 def object_shifts(room: Room, open_ids: frozenset[str]) -> dict[str, np.ndarray]:

@@ -30,6 +30,7 @@ simulator hides (objects inside a counter's box, under a bed's headboard box) ra
 
 from __future__ import annotations
 
+import json
 from collections import Counter, defaultdict
 
 import numpy as np
@@ -175,29 +176,30 @@ def summary(rooms: list[dict]) -> dict:
             "questions": len(by_type["all"])}
 
 
-def _finished_run(conn, room: str, perception: str, voxel: float) -> store.Run | None:
+def _finished_run(conn, room: str, perception: str, voxel: float, flags: dict | None = None) -> store.Run | None:
     row = conn.execute(
         """SELECT run_id FROM keqa.memory_runs WHERE room_id = %s AND status = 'done'
               AND settings->>'kind' = 'full_scan' AND settings->'perception'->>'mode' = %s
+              AND coalesce(settings->'perception'->'flags', '{}') = %s::jsonb
               AND (settings->>'voxel')::float8 = %s ORDER BY run_id DESC LIMIT 1""",
-        (room, perception, voxel)).fetchone()
+        (room, perception, json.dumps(flags or {}), voxel)).fetchone()
     return store.get_run(conn, row[0]) if row else None
 
 
 def evaluate(conn, perception: str = "gt", rooms: int = 10, voxel: float = 0.05, rescan: bool = False,
-             progress=None) -> dict:
+             progress=None, flags: dict | None = None) -> dict:
     chosen = test_rooms(conn, rooms)
     reports = []
     for n, room in enumerate(chosen):
-        run = None if rescan else _finished_run(conn, room, perception, voxel)
+        run = None if rescan else _finished_run(conn, room, perception, voxel, flags)
         if run is None:
-            run, _ = scanning.scan(conn, room, perception=perception, voxel=voxel)
+            run, _ = scanning.scan(conn, room, perception=perception, voxel=voxel, perception_flags=flags)
         else:
             objects.build(conn, run)     # a stored scan's voxels, clustered by the current code
         reports.append(room_report(conn, run))
         if progress is not None:
             progress(n + 1, len(chosen), reports[-1])
-    return {"perception": perception, "voxel": voxel, **summary(reports),
+    return {"perception": perception, "flags": flags or {}, "voxel": voxel, **summary(reports),
             "per_room": [{k: v for k, v in r.items() if k != "answers"}
                          | {"answer_accuracy": 100.0 * sum(a[3] for a in r["answers"]) / max(1, len(r["answers"]))}
                          for r in reports]}

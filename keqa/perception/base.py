@@ -72,6 +72,25 @@ def register(name: str):
     return wrap
 
 
+def parse_flags(items: list[str] | None) -> dict:
+    """``['miss=0.2', 'confusion=random']`` (the CLI's --perception-flag) as keyword arguments: a
+    number where the value reads as one, else the text."""
+    flags = {}
+    for item in items or []:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip().isidentifier():
+            raise BadInput(f"a perception flag is KEY=VALUE, not {item!r}", hint="e.g. --perception-flag miss=0.2")
+        for kind in (int, float):
+            try:
+                flags[key.strip()] = kind(value)
+                break
+            except ValueError:
+                continue
+        else:
+            flags[key.strip()] = value
+    return flags
+
+
 def make_perception(mode: str = "gt", **flags) -> Perception:
     if mode not in MODES:
         raise BadInput(f"unknown perception mode {mode!r}", hint=f"one of {', '.join(MODES)}")

@@ -145,7 +145,12 @@ def segments_of(keys: np.ndarray, labels: np.ndarray, instances: np.ndarray):
 
 
 def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
-                 free_stride: int = DEFAULT_FREE_STRIDE, free_lattice: int = DEFAULT_FREE_LATTICE) -> FrameVoxels:
+                 free_stride: int = DEFAULT_FREE_STRIDE, free_lattice: int = DEFAULT_FREE_LATTICE,
+                 moved=None) -> FrameVoxels:
+    """The frame's voxel observations. ``moved`` ((x0, y0, z0, x1, y1, z1), (dx, dy, dz)): what the
+    agent moved by opening it (a drawer it pulled out, with what it holds): surface points seen in
+    that box are fused where they rest once it closes, shifted back (free space is where the rays
+    went)."""
     depth = np.asarray(event.depth_frame, dtype=np.float64)
     h, w = depth.shape
     intr = _intrinsics(w, h, float(event.metadata.get("fov", DEFAULT_FOV)))
@@ -153,12 +158,18 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     surface = np.isfinite(depth) & (depth > 0) & (depth < MAX_RANGE)
 
     points = back_project(depth, intr, c2w, mask=surface)        # row-major over `surface`
+    seen_at = points
+    if moved is not None:
+        box = np.asarray(moved[0], dtype=float).reshape(2, 3)
+        inside = ((points >= box[0]) & (points <= box[1])).all(axis=1)
+        points = points.copy()
+        points[inside] -= np.asarray(moved[1], dtype=float)
     hit = pack(np.floor(points / voxel).astype(np.int64))
 
     # Free space along sampled rays, stopping a voxel short of the surface.
     sub = np.zeros_like(surface)
     sub[free_stride // 2::free_stride, free_stride // 2::free_stride] = True
-    ends = points[sub[surface]]
+    ends = seen_at[sub[surface]]
     origin = c2w[:3, 3]
     span = ends - origin
     length = np.linalg.norm(span, axis=1)
