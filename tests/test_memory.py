@@ -121,9 +121,10 @@ def test_a_noisy_scan_keeps_its_flags_and_resumes_with_them(url):
         resumed, uninterrupted = memory_of(conn, part.run_id), memory_of(conn, whole.run_id)
         # Noisy scores are not all 1: their sums (a voxel's score, an object's mean share) may differ
         # in the last bits with the order PostgreSQL adds them in; everything else is equal row for row.
-        for m in (resumed, uninterrupted):
-            m["labels"] = [row[:4] + (round(row[4], 4),) + row[5:] for row in m["labels"]]
-            m["objects"] = [row[:3] + (round(row[3], 4),) + row[4:] for row in m["objects"]]
+        for table, column in (("labels", 4), ("objects", 3)):
+            a, b = resumed.pop(table), uninterrupted.pop(table)
+            assert [r[:column] + r[column + 1:] for r in a] == [r[:column] + r[column + 1:] for r in b]
+            assert np.allclose([r[column] for r in a], [r[column] for r in b], rtol=1e-5, atol=0)
         assert resumed == uninterrupted
         default, _ = scan(conn, ROOM, perception="noisy", spacing=SPACING)     # the default rates
         assert store.get_run(conn, default.run_id).settings["perception"]["flags"] == {}

@@ -21,8 +21,11 @@ seen in its voxels (migration 0009 explains why not the voxel bounds; a voxel wr
 step contributes its bounds), its score the mean share of its voxels' scores that its category
 has, and its voxel count the component's size.
 
-MIN_SHARE 0.1 and MIN_VOXELS 2 were chosen on the scans of two test rooms (FloorPlan26_v0 and
-FloorPlan226_v0: object precision 0.90 -> 0.94 at the same answer accuracy) against 0.2 and 1.
+MIN_SHARE 0.1 and MIN_VOXELS 1 were chosen on gt scans of six training rooms (variant 0 of
+FloorPlans 1, 10, 201, 210, 301, 401; 120 questions), over MIN_SHARE 0.05 / 0.1 / 0.2 and
+MIN_VOXELS 1 / 2 / 3: a lone voxel is a small object (a pen seen end on, a card) more often than a
+fragment once segments join the pieces of an object (answers 84.2% against 80.8% with 2, object
+precision 0.981 against 0.986, recall 0.899 against 0.893); MIN_SHARE changed recall by under 0.005.
 
 Relations: keqa.scenes.relations.compute_perceived, the ground truth's query and predicates.
 """
@@ -40,7 +43,8 @@ from keqa.scenes import relations
 
 MIN_SHARE = 0.1
 SEAM_SHARE = 0.2
-MIN_VOXELS = 2     # a lone voxel is a fragment more often than an object
+MIN_VOXELS = 1     # with segments a lone voxel is a small object more often than a fragment
+MIN_VOXELS_ALONE = 2   # from voxels alone (no segments) it is a fragment more often: the earlier default
 LINK = 1     # voxels: Chebyshev distance within which voxels of a category connect (1: 26-neighbourhood)
 
 _LABELLED = """
@@ -55,14 +59,17 @@ _LABELLED = """
     ) s WHERE share >= %(share)s AND NOT seam ORDER BY i, j, k, category"""
 
 
-def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK, frames=None) -> list[dict]:
+def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, frames=None) -> list[dict]:
     """Objects from (i, j, k, category, share, seam, x0, y0, z0, x1, y1, z1) rows of labelled voxels.
 
     With ``frames`` (keqa.memory.segments.read: what perception told apart, frame by frame), voxels
     join into objects as keqa.memory.segments.associate says; without (a perception that does not
-    tell instances apart), voxels of a category within ``link`` of each other connect."""
+    tell instances apart), voxels of a category within ``link`` of each other connect. Objects of
+    fewer than ``min_voxels`` (default MIN_VOXELS, or MIN_VOXELS_ALONE without segments) are left out."""
     if not rows:
         return []
+    if min_voxels is None:
+        min_voxels = MIN_VOXELS if frames else MIN_VOXELS_ALONE
     keys = np.array([r[:3] for r in rows], dtype=np.int64)
     category = np.array([r[3] for r in rows], dtype=object)
     share = np.array([r[4] for r in rows], dtype=float)
@@ -94,7 +101,7 @@ def cluster(rows: list[tuple], min_voxels: int = MIN_VOXELS, link: int = LINK, f
     return objects
 
 
-def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int = MIN_VOXELS, link: int = LINK,
+def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int | None = None, link: int = LINK,
           min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
     # Fresh statistics first: the run's rows all came since autovacuum last looked, and a plan made
