@@ -119,6 +119,9 @@ def test_a_noisy_scan_keeps_its_flags_and_resumes_with_them(url):
         part, _ = scan(conn, ROOM, perception="noisy", spacing=SPACING, perception_flags=flags, max_steps=9)
         scan(conn, resume=part.run_id)
         resumed, uninterrupted = memory_of(conn, part.run_id), memory_of(conn, whole.run_id)
+        # what a false label painted over another object's voxels is no object of its own
+        from keqa.memory.objects import MIN_SCORE
+        assert uninterrupted["objects"] and all(row[3] >= MIN_SCORE for row in uninterrupted["objects"])
         # Noisy scores are not all 1: their sums (a voxel's score, an object's mean share) may differ
         # in the last bits with the order PostgreSQL adds them in; everything else is equal row for row.
         for table, column in (("labels", 4), ("objects", 3)):

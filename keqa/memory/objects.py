@@ -44,6 +44,11 @@ from keqa.scenes import relations
 MIN_SHARE = 0.1
 SEAM_SHARE = 0.2
 MIN_VOXELS = 1     # with segments a lone voxel is a small object more often than a fragment
+# An object whose voxels give its category less than this share of their score on average is left
+# out: what a false label painted in a frame or two over voxels that other frames saw as something
+# else. 0.3 on the six training rooms: noisy answers 48.3% -> 64.2% (precision 0.50 -> 0.89), gt
+# unchanged (84.2%); 0.4 cost gt 4 points.
+MIN_SCORE = 0.3
 MIN_VOXELS_ALONE = 2   # from voxels alone (no segments) it is a fragment more often: the earlier default
 LINK = 1     # voxels: Chebyshev distance within which voxels of a category connect (1: 26-neighbourhood)
 
@@ -102,14 +107,15 @@ def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, 
 
 
 def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int | None = None, link: int = LINK,
-          min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE) -> dict:
+          min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE, min_score: float = MIN_SCORE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
     # Fresh statistics first: the run's rows all came since autovacuum last looked, and a plan made
     # on stale ones joined labels to voxels by nested loops over millions of rows.
     conn.execute("ANALYZE keqa.memory_voxels, keqa.memory_voxel_labels")
     rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel, "occ": occupancy,
                                     "share": min_share, "seam": seam_share}).fetchall()
-    objects = cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
+    objects = [o for o in cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
+               if o["score"] >= min_score]
     with conn.transaction():
         conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",
                      (run.room_id, run.run_id))   # their relations go with them (ON DELETE CASCADE)
