@@ -498,3 +498,22 @@ def test_a_drawer_stops_short_of_what_stands_in_its_way():
     table = obj("DiningTable|a", [-0.2, 0.0, 0.75], [1.0, 0.8, 1.5])
     room = Room("R", 1, [drawer, cabinet, table, floor], None, None, 0.0, np.array([[-1.0, -1.0], [5.0, 5.0]]), 2.5)
     assert drawer_shift(drawer, room) == pytest.approx([0.0, 0.0, 0.25 - DRAWER_CLEARANCE])
+
+
+def test_a_drawer_takes_along_what_lies_in_it_not_what_stands_on_it():
+    """The scene graph's parents come from resting contact: a cabinet standing on a drawer's top is
+    its child there, but only what lies inside the drawer's box slides out with it."""
+    from keqa.env.render import drawer_contents, object_shifts
+    from keqa.env.room import Room, RoomObject
+
+    def obj(object_id, low, high, parent=None):
+        box = np.array([low, high], dtype=float)
+        return RoomObject(object_id, object_id.split("|")[0], box, box.mean(axis=0), np.zeros(3), parent, False)
+
+    drawer = obj("Drawer|a", [0.0, 0.7, 0.0], [0.5, 0.85, 0.5])
+    drawer.openable = True
+    pen = obj("Pen|a", [0.1, 0.71, 0.1], [0.3, 0.72, 0.12], parent="Drawer|a")
+    cabinet = obj("Cabinet|a", [0.0, 0.85, 0.0], [0.5, 1.5, 0.5], parent="Drawer|a")
+    room = Room("R", 1, [drawer, pen, cabinet], None, None, 0.0, np.array([[-1.0, -1.0], [5.0, 5.0]]), 2.5)
+    assert [o.object_id for o in drawer_contents(drawer, room)] == ["Pen|a"]
+    assert set(object_shifts(room, frozenset({"Drawer|a"}))) == {"Drawer|a", "Pen|a"}

@@ -57,21 +57,30 @@ def test_modes_not_written_yet_and_unknown_ones_are_clear_errors():
         make_perception("mask-rcnn")
 
 
-def test_fusing_a_look_around_and_clustering_recovers_the_objects_in_view(sim, url):
-    """Twelve frames from the start (4 yaws x 3 horizons) into a memory run: every pickupable object
-    seen well (at least 150 pixels in some frame) comes back as a perceived object of its category
-    whose box is within 3 cm of its ground-truth box on every side."""
-    from keqa.memory import objects, store
+def _look_around(sim, conn, well: int):
+    """Twelve frames from where the agent stands (4 yaws x 3 horizons), gt-perceived and fused into
+    a new memory run: (the run, the objects with at least ``well`` pixels in some frame)."""
+    from keqa.memory import store
     from keqa.perception.fusion import Pose, frame_voxels
 
     sense = make_perception("gt")
     seen_well: set[str] = set()
+    run = store.create_run(conn, ROOM, {"voxel": 0.05})
+    for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
+        event = _look(sim, yaw, horizon)
+        seen_well |= {o for o, m in event.instance_masks.items() if m.sum() >= well}
+        store.write_frame(conn, run, step, Pose.of(event), frame_voxels(event, sense.perceive(event)))
+    return run, seen_well
+
+
+def test_fusing_a_look_around_and_clustering_recovers_the_objects_in_view(sim, url):
+    """Twelve frames from the start (4 yaws x 3 horizons) into a memory run: every pickupable object
+    seen well (at least 150 pixels in some frame) comes back as a perceived object of its category
+    whose box is within 3 cm of its ground-truth box on every side."""
+    from keqa.memory import objects
+
     with psycopg.connect(url) as conn:
-        run = store.create_run(conn, ROOM, {"voxel": 0.05})
-        for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
-            event = _look(sim, yaw, horizon)
-            seen_well |= {o for o, m in event.instance_masks.items() if m.sum() >= 150}
-            store.write_frame(conn, run, step, Pose.of(event), frame_voxels(event, sense.perceive(event)))
+        run, seen_well = _look_around(sim, conn, 150)
         built = objects.build(conn, run)
         assert built["objects"] > 10 and built["relations"] > 0
         truth = {oid: (cat, np.array(box).reshape(2, 3)) for oid, cat, box in conn.execute(
@@ -96,17 +105,10 @@ def test_what_a_frame_told_apart_keeps_a_row_of_cabinets_apart(sim, url):
     the frame) the cabinets seen well become one perceived cabinet each; from voxels alone (the
     segments deleted) touching ones join."""
     from keqa.eval.memory import match
-    from keqa.memory import objects, store
-    from keqa.perception.fusion import Pose, frame_voxels
+    from keqa.memory import objects
 
-    sense = make_perception("gt")
-    seen_well: set[str] = set()
     with psycopg.connect(url) as conn:
-        run = store.create_run(conn, ROOM, {"voxel": 0.05})
-        for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
-            event = _look(sim, yaw, horizon)
-            seen_well |= {o for o, m in event.instance_masks.items() if m.sum() >= 400}
-            store.write_frame(conn, run, step, Pose.of(event), frame_voxels(event, sense.perceive(event)))
+        run, seen_well = _look_around(sim, conn, 400)
         objects.build(conn, run)
 
         def cabinets(table, *key):

@@ -186,7 +186,7 @@ def drawer_shift(obj: RoomObject, room: Room) -> np.ndarray:
     axis = int(np.argmax(np.abs(shift)))
     lateral = [a for a in range(3) if a != axis]
     box = obj.box
-    held = {o.object_id for o in room.children(obj.object_id)}
+    held = {o.object_id for o in drawer_contents(obj, room)}
     room_for = abs(shift[axis])
     for other in room.objects:
         if other.structural or other.object_id == obj.object_id or other.object_id in held:
@@ -202,6 +202,15 @@ def drawer_shift(obj: RoomObject, room: Room) -> np.ndarray:
     return shift * (room_for / abs(shift[axis]))
 
 
+def drawer_contents(obj: RoomObject, room: Room) -> list[RoomObject]:
+    """What a drawer holds and takes along when it opens: the objects the scene graph puts in it
+    (recursively) whose centre lies inside its box. The scene graph's parents come from resting
+    contact, so a cabinet standing on a drawer's top is its 'child' too; that one stays put."""
+    low, high = obj.box
+    return [o for o in room.children(obj.object_id)
+            if ((o.box.mean(axis=0) > low) & (o.box.mean(axis=0) < high)).all()]
+
+
 def object_shifts(room: Room, open_ids: frozenset[str]) -> dict[str, np.ndarray]:
     """Where open drawers and what they hold have moved to."""
     shifts = {}
@@ -209,7 +218,7 @@ def object_shifts(room: Room, open_ids: frozenset[str]) -> dict[str, np.ndarray]
         obj = room.object(object_id)
         if obj.category == "Drawer":
             d = drawer_shift(obj, room)
-            for o in [obj, *room.children(object_id)]:
+            for o in [obj, *drawer_contents(obj, room)]:
                 shifts[o.object_id] = d
     return shifts
 
