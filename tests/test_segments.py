@@ -27,7 +27,9 @@ def _objects(voxels, frames):
 
 def test_a_voxel_two_instances_of_a_category_share_is_left_out():
     keys = pack(np.array([(0, 0, 0), (0, 0, 0), (1, 0, 0), (1, 0, 0), (2, 0, 0)]))
-    voxels, segment, category = segments_of(keys, labels=np.array([3, 3, 3, 5, 3]), instances=np.array([1, 2, 1, 7, 1]))
+    unique, rank = np.unique(keys, return_inverse=True)
+    voxels, segment, category = segments_of(rank, unique, labels=np.array([3, 3, 3, 5, 3]),
+                                            instances=np.array([1, 2, 1, 7, 1]))
     # voxel 0 held two instances of category 3: a seam; voxel 1 two categories: both kept
     assert sorted(zip(voxels.tolist(), category.tolist(), segment.tolist())) == sorted(
         [(int(pack(np.array([(1, 0, 0)]))[0]), 3, 1), (int(pack(np.array([(1, 0, 0)]))[0]), 5, 7),

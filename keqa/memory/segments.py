@@ -107,7 +107,8 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
             held = owner[members]
             held = held[held >= 0]
             if len(held):
-                roots = np.array([owners.find(int(o)) for o in held], dtype=np.int64)
+                numbers, which = np.unique(held, return_inverse=True)     # find() once per object number
+                roots = np.array([owners.find(int(o)) for o in numbers], dtype=np.int64)[which.ravel()]
                 objs, votes = np.unique(roots, return_counts=True)
                 need = max(JOIN_MIN, JOIN_SHARE * len(members))
                 claims += [(int(v), gi, int(o)) for o, v in zip(objs, votes) if v >= need]

@@ -133,12 +133,11 @@ def seams(labels: np.ndarray, instances: np.ndarray | None) -> np.ndarray:
     return out
 
 
-def segments_of(keys: np.ndarray, labels: np.ndarray, instances: np.ndarray):
+def segments_of(voxel: np.ndarray, voxels: np.ndarray, labels: np.ndarray, instances: np.ndarray):
     """(voxel keys, instance numbers, categories): the unique (voxel, category, instance) of labelled
     surface points, less the (voxel, category) pairs two instances share (a seam says nothing of
-    which is which)."""
-    voxels, voxel = np.unique(keys, return_inverse=True)
-    triple = np.unique((voxel.ravel() * 4096 + labels.astype(np.int64)) * 65536 + instances)  # voxel, category, instance
+    which is which). ``voxel``: each point's index into ``voxels``, the frame's sorted voxel keys."""
+    triple = np.unique((voxel * 4096 + labels.astype(np.int64)) * 65536 + instances)  # voxel, category, instance
     _, first, count = np.unique(triple // 65536, return_index=True, return_counts=True)
     alone = triple[first[count == 1]]
     return voxels[alone // 65536 // 4096], (alone % 65536).astype(np.int16), (alone // 65536 % 4096).astype(np.int16)
@@ -209,7 +208,7 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     if percept.instances is not None:
         instances = percept.instances[surface][keep]
         own = instances >= 0
-        segment = segments_of(hit[keep][own], lc[own], instances[own])
+        segment = segments_of(voxel_index[own], hit_u, lc[own], instances[own])
     return FrameVoxels(voxel_key=all_u, occupied=occupied, label_key=uk,
                        label_category=uc.astype(np.int16), label_score=score.astype(np.float32),
                        label_lo=lo.astype(np.float32), label_hi=hi.astype(np.float32), label_seam=on_seam,
