@@ -150,6 +150,17 @@ def test_export_writes_a_ply_open3d_reads_back_and_a_topdown_png(url, full, tmp_
     assert Image.open(tmp_path / "m.png").size == size
 
 
+def _a_room_and_its_run(conn, *categories: str) -> int:
+    """The least a migration test's memory run needs: its categories, a layout, a room; the run's id."""
+    with conn.cursor() as cur:
+        cur.executemany("INSERT INTO keqa.object_categories (category, label) VALUES (%s, %s) ON CONFLICT DO NOTHING",
+                        [(c, c.lower()) for c in categories])
+    conn.execute("INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train')")
+    conn.execute("INSERT INTO keqa.scene_rooms (room_id, layout_id, variant) VALUES ('FloorPlan1_v0', 'FloorPlan1', 0)")
+    return conn.execute("INSERT INTO keqa.memory_runs (room_id, settings) VALUES ('FloorPlan1_v0', "
+                        "'{\"voxel\": 0.05}') RETURNING run_id").fetchone()[0]
+
+
 def test_migrations_0009_0010_upgrade_a_memory_with_data_and_roll_back(db_url):
     """A run with voxels written at step 0008 survives 0009 and 0010 (its labels' extents NULL:
     objects fall back to the voxel bounds; no seams) and the way back."""
@@ -158,11 +169,7 @@ def test_migrations_0009_0010_upgrade_a_memory_with_data_and_roll_back(db_url):
     url = fresh_database(db_url, "keqa_memory_upgrade")
     migrate.migrate(url, target="0008_reader_role")
     with psycopg.connect(url) as conn:
-        conn.execute("INSERT INTO keqa.object_categories (category, label) VALUES ('Apple', 'apple') ON CONFLICT DO NOTHING")
-        conn.execute("INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train')")
-        conn.execute("INSERT INTO keqa.scene_rooms (room_id, layout_id, variant) VALUES ('FloorPlan1_v0', 'FloorPlan1', 0)")
-        run_id = conn.execute("INSERT INTO keqa.memory_runs (room_id, settings) VALUES ('FloorPlan1_v0', "
-                              "'{\"voxel\": 0.05}') RETURNING run_id").fetchone()[0]
+        run_id = _a_room_and_its_run(conn, "Apple")
         conn.execute("""INSERT INTO keqa.memory_voxels SELECT 'FloorPlan1_v0', %s, i, 18, 4, 3, 3 FROM generate_series(10, 11) i""",
                      (run_id,))
         conn.execute("""INSERT INTO keqa.memory_voxel_labels (room_id, run_id, i, j, k, category, score, observations)
@@ -198,12 +205,7 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
     labels = ("SELECT room_id, run_id, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams "
               "FROM keqa.{} ORDER BY 1, 2, 3, 4, 5, 6")
     with psycopg.connect(url) as conn:
-        conn.execute("INSERT INTO keqa.object_categories (category, label) VALUES ('Apple', 'apple'), ('Bowl', 'bowl') "
-                     "ON CONFLICT DO NOTHING")
-        conn.execute("INSERT INTO keqa.scene_layouts VALUES ('FloorPlan1', 1, 'kitchen', 'train')")
-        conn.execute("INSERT INTO keqa.scene_rooms (room_id, layout_id, variant) VALUES ('FloorPlan1_v0', 'FloorPlan1', 0)")
-        run_id = conn.execute("INSERT INTO keqa.memory_runs (room_id, settings) VALUES ('FloorPlan1_v0', "
-                              "'{\"voxel\": 0.05}') RETURNING run_id").fetchone()[0]
+        run_id = _a_room_and_its_run(conn, "Apple", "Bowl")
         conn.execute("""INSERT INTO keqa.memory_voxels SELECT 'FloorPlan1_v0', %s, i, -3, 4, 3, 2 FROM generate_series(-1, 1) i""",
                      (run_id,))
         conn.execute("""INSERT INTO keqa.memory_voxel_labels (room_id, run_id, i, j, k, category, score, observations,
