@@ -61,3 +61,25 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
        AND c.hops <= least($3, 4) - 1
      ORDER BY c.category, c.hops, c.path
 $$;
+
+-- The curated K-EQA graph (migration 0013): the types a reviewed clause selects, found by the
+-- phrase a question says ("washing dishes"), then by the stems of its words ("wash dishes"),
+-- then by the entity the phrase links to. Each curated triplet is a type's own knowledge, as
+-- the review states it: the IsA chains that proposed it are already followed.
+CREATE FUNCTION keqa.curated_categories(relation text, phrase text) RETURNS SETOF text
+LANGUAGE sql STABLE PARALLEL SAFE AS $$
+    SELECT g.category
+      FROM keqa.knowledge_graph_curated g
+     WHERE g.relation = keqa.kg_relation($1)
+       AND g.entity = coalesce(
+           (SELECT k.entity FROM keqa.kg_curated_clauses k
+             WHERE k.verdict = 'keep' AND k.relation = keqa.kg_relation($1)
+               AND k.phrase_norm IN (SELECT keqa.phrase_variants($2))
+             ORDER BY (k.phrase_norm = keqa.normalize_phrase($2)) DESC, k.entity LIMIT 1),
+           (SELECT k.entity FROM keqa.kg_curated_clauses k
+             WHERE k.verdict = 'keep' AND k.relation = keqa.kg_relation($1)
+               AND k.phrase_key IN (SELECT keqa.phrase_key(v) FROM keqa.phrase_variants($2) AS v)
+             ORDER BY k.entity LIMIT 1),
+           keqa.word_to_knowledge_graph_entity($2))
+     ORDER BY 1
+$$;

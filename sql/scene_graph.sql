@@ -20,12 +20,14 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}') FROM keqa.scene_graph_objects o
 $$;
 
--- The objects whose category has knowledge: ('UsedFor', 'cut food') -> the room's knives.
+-- The objects whose category has knowledge in the curated graph: ('UsedFor', 'cut food') -> the
+-- room's knives. Curated triplets are one edge each (a type's own knowledge, as reviewed), so
+-- any max_hops of 1 or more reads them all.
 CREATE FUNCTION keqa.objects_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
-     WHERE o.category IN (SELECT keqa.categories_with_knowledge($1, keqa.word_to_knowledge_graph_entity($2), $3))
+     WHERE $3 >= 1 AND o.category IN (SELECT keqa.curated_categories($1, $2))
 $$;
 
 -- The objects of a set that stand in a scene relation (in, contain, on, holding, above, below,
@@ -65,5 +67,6 @@ $$;
 CREATE FUNCTION keqa.categories_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
     SELECT coalesce(array_agg(c ORDER BY c), '{}')
-      FROM keqa.categories_with_knowledge($1, keqa.word_to_knowledge_graph_entity($2), $3) c
+      FROM keqa.curated_categories($1, $2) c
+     WHERE $3 >= 1
 $$;

@@ -540,10 +540,10 @@ def test_related_objects_and_comparisons(session, room):
 def test_knowledge_programs(session):
     by_category = objects_by_category(session, ROOM)
     cutters = {c for (c,) in session.execute("""
-        SELECT c.category FROM keqa.kg_edges e JOIN keqa.category_isa_closure c ON c.ancestor = e.head
-         WHERE e.restricted AND e.relation = '/r/UsedFor' AND e.tail = '/c/en/cut_food' AND c.hops = 0""")}
+        SELECT g.category FROM keqa.knowledge_graph_curated g
+         WHERE g.relation = '/r/UsedFor' AND g.entity = '/c/en/cut_food'""")}
     session.rollback()
-    assert "Knife" in cutters
+    assert cutters == {"Knife", "ButterKnife"}   # the review added the butter knife
     want = [{"category": c, "count": len(by_category[c])} for c in sorted(cutters & set(by_category))]
     assert run_answer(session, "SELECT keqa.enumerate_objects(keqa.objects_with('UsedFor', 'cut food', 1))",
                       ROOM) == want

@@ -180,3 +180,65 @@ def test_an_interrupted_import_keeps_the_old_graph(small_url):
     assert "interrupted" in err and "Traceback" not in err
     with psycopg.connect(small_url) as conn:
         assert counts(conn) == before
+
+
+# -- the curated K-EQA graph (keqa/kg/curated/clauses.tsv, migration 0013) -----------------------
+
+def test_the_curated_graph_is_the_recorded_review(conn):
+    from keqa.kg import curate
+
+    clauses = curate.read_clauses()
+    kept = [c for c in clauses if c.verdict == "keep"]
+    counts = curate.curated_counts(conn)
+    assert counts["clauses_reviewed"] == len(clauses) and counts["clauses_kept"] == len(kept)
+    assert counts["triplets"] == sum(len(c.categories) for c in kept)
+    assert all(c.reason for c in clauses)                      # every verdict says why
+    # ConceptNet said only the knife; the review added the butter knife.
+    cut = [c for c in kept if (c.relation, c.entity) == ("UsedFor", "/c/en/cut_food")]
+    assert cut and set(cut[0].categories) == {"Knife", "ButterKnife"} and cut[0].proposed_categories == ("Knife",)
+    assert one(conn, "SELECT origin FROM keqa.knowledge_graph_curated WHERE entity = '/c/en/cut_food' "
+                     "AND relation = '/r/UsedFor' AND category = 'ButterKnife'") == "review"
+    # The examples of edges a person would never use are dropped.
+    dropped = {(c.relation, c.proposed_phrase) for c in clauses if c.verdict == "drop"}
+    assert {("AtLocation", "store"), ("IsA", "fruit")} <= dropped
+    assert one(conn, "SELECT count(*) FROM keqa.knowledge_graph_curated WHERE category = 'Egg' AND relation = "
+                     "'/r/HasProperty' AND entity = '/c/en/blue'") == 0
+
+
+def test_programs_read_the_curated_graph(conn):
+    cats = lambda rel, phrase: [c for (c,) in conn.execute("SELECT keqa.curated_categories(%s, %s)", (rel, phrase))]  # noqa: E731
+    assert cats("UsedFor", "cut food") == ["ButterKnife", "Knife"]
+    assert cats("UsedFor", "cutting food") == ["ButterKnife", "Knife"]       # the same stems
+    assert cats("IsA", "fruit") == [] and cats("UsedFor", "zorblax") == []
+    assert one(conn, "SELECT keqa.categories_with('UsedFor', 'cut food', 1)") == ["ButterKnife", "Knife"]
+    # The raw graph stays for psql users and `keqa kg query`: there ConceptNet says only the knife.
+    assert one(conn, "SELECT array_agg(c) FROM keqa.categories_with_knowledge('UsedFor', '/c/en/cut_food') c") \
+        == ["Knife"]
+
+
+def test_a_malformed_review_is_a_clear_error(tmp_path):
+    from keqa.errors import BadInput
+    from keqa.kg import curate
+
+    bad = tmp_path / "clauses.tsv"
+    bad.write_text("\t".join(curate.CLAUSE_COLUMNS) + "\nUsedFor\t/c/en/x\tx\tKnife\tev\tkeep\tx\t\tkept\n")
+    with pytest.raises(BadInput, match=r"clauses.tsv:2: a kept clause needs its phrase and its categories"):
+        curate.read_clauses(bad)
+    bad.write_text("relation\tentity\n")
+    with pytest.raises(BadInput, match="columns must be"):
+        curate.read_clauses(bad)
+
+
+def test_curate_commands(db_url, tmp_path):
+    out = tmp_path / "candidates.tsv"
+    done = subprocess.run([*KEQA, "kg", "curate", "propose", "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    from keqa.kg import curate
+
+    proposed = {(r.split("\t")[0], r.split("\t")[1]) for r in out.read_text().splitlines()[1:]}
+    reviewed = {(c.relation, c.entity) for c in curate.read_clauses()}
+    assert proposed == reviewed          # the review covers every candidate the rules propose
+    shown = subprocess.run([*KEQA, "kg", "curate", "show", "cut food", "-r", "UsedFor"], capture_output=True, text=True)
+    assert shown.returncode == 0 and "ButterKnife" in shown.stdout and "keep" in shown.stdout
+    stats = json.loads(subprocess.run([*KEQA, "kg", "stats", "--json"], capture_output=True, text=True).stdout)
+    assert stats["curated"]["clauses_kept"] == sum(c.verdict == "keep" for c in curate.read_clauses())

@@ -149,3 +149,36 @@ def test_unknown_step_is_a_clear_error(db_url):
 
     with pytest.raises(KeqaError, match="no migration step 'nope'"):
         migrate.migrate(db_url, target="nope")
+
+
+def test_curated_graph_step_upgrades_and_rolls_back_with_data(upgrade_url):
+    """A database with a knowledge graph at 0012 gets the review on `keqa db migrate` to 0013;
+    rolled back, the look-ups read ConceptNet again and the graph is whole."""
+    import os
+    import subprocess
+
+    from conftest import KEQA
+
+    migrate.rollback(upgrade_url, everything=True)
+    migrate.migrate(upgrade_url, target="0012_memory_segments")
+    with psycopg.connect(upgrade_url) as conn:
+        importer.import_graph(conn, sources=("aloof", "cn100k"), progress=False)
+        conn.commit()
+        before = fingerprint(conn)
+    env = dict(os.environ, KEQA_DATABASE_URL=upgrade_url)
+    done = subprocess.run([*KEQA, "db", "migrate", "--to", "0013_curated_knowledge"], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "loaded the curated knowledge graph" in done.stdout
+    with psycopg.connect(upgrade_url) as conn:
+        assert extension_version(conn) == "1.3"
+        assert conn.execute("SELECT keqa.curated_categories('UsedFor', 'cut food')").fetchall() == \
+            [("ButterKnife",), ("Knife",)]
+        assert fingerprint(conn) == before
+    migrate.rollback(upgrade_url, to="0012_memory_segments")
+    with psycopg.connect(upgrade_url) as conn:
+        assert extension_version(conn) == "1.2"
+        assert "kg_curated_clauses" not in keqa_tables(conn)
+        assert fingerprint(conn) == before
+        assert not has_function(conn, "keqa.curated_categories(text, text)")
+    migrate.migrate(upgrade_url)

@@ -28,7 +28,7 @@ def _diffs(outdir: Path) -> str:
 
 def test_every_sql_file_has_its_expected_output():
     assert TESTS == sorted(p.stem for p in (REGRESS / "expected").glob("*.out"))
-    assert {"extension", "linking", "knowledge", "spatial", "scene_graph"} <= set(TESTS)
+    assert {"extension", "linking", "knowledge", "spatial", "scene_graph", "curated"} <= set(TESTS)
 
 
 def test_pg_regress_on_embedded_postgres_18(db_url, tmp_path):

@@ -80,6 +80,14 @@ def migrate(to: str = typer.Option(None, "--to", help="Apply steps up to and inc
     """Apply the schema migrations not yet applied (safe to run again)."""
     applied = migrations.migrate(target=to)
     console.print(f"applied: {', '.join(applied)}" if applied else "the schema is up to date")
+    if applied:
+        from keqa.kg import curate
+
+        with connection.connect() as conn:
+            loaded = curate.load_if_missing(conn)
+        if loaded:
+            console.print(f"loaded the curated knowledge graph: {loaded['clauses_kept']:,} clauses, "
+                          f"{loaded['triplets']:,} triplets")
 
 
 @app.command()

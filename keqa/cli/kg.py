@@ -37,6 +37,10 @@ def print_report(report: importer.ImportReport, mirror: age.MirrorReport | None,
     console.print(f"knowledge graph: {report.entities:,} entities, {report.edges:,} edges; "
                   f"K-EQA graph (touching a type, directly or by IsA): {report.restricted_edges:,} edges "
                   "(the paper kept 7,451)")
+    c = report.curated
+    console.print(f"curated K-EQA graph: {c['clauses_reviewed']:,} clauses reviewed, {c['clauses_kept']:,} kept; "
+                  f"{c['triplets']:,} (type, relation, entity) triplets, {c['triplets_added_by_review']:,} of them "
+                  "added by the review")
     console.print(f"object categories: {report.categories}, {report.linked_categories} linked to ConceptNet; "
                   f"IsA closure: {report.closure_rows:,} (category, ancestor) pairs")
     if mirror:
@@ -103,6 +107,12 @@ def stats(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
         table.add_row(f"K-EQA graph {name}", f"{n:,}")
     for hops, n in s["isa_closure_by_hops"].items():
         table.add_row(f"IsA ancestors at {hops} hops", f"{n:,}")
+    c = s["curated"]
+    for key in ("clauses_reviewed", "clauses_kept", "clauses_dropped", "triplets", "triplets_from_conceptnet",
+                "triplets_added_by_review", "types_covered"):
+        table.add_row(f"curated: {key.replace('_', ' ')}", f"{c[key]:,}")
+    for name, n in c["triplets_by_relation"].items():
+        table.add_row(f"curated triplets {name}", f"{n:,}")
     console.print(table)
     if s["edges"] == 0:
         console.print("the graph is empty: run `keqa kg import`")
@@ -153,3 +163,67 @@ def cypher(
                            hint="it comes with the embedded server; run `keqa kg import` to build the mirror")
         for row in age.cypher(conn, query_text, [c.strip() for c in columns.split(",") if c.strip()]):
             typer.echo("\t".join(str(v) for v in row))
+
+
+curate_app = typer.Typer(help="The curated K-EQA graph: the reviewed knowledge clauses questions use.",
+                         no_args_is_help=True)
+app.add_typer(curate_app, name="curate")
+
+
+@curate_app.command("propose")
+def curate_propose(out: Path = typer.Option(..., "--out", "-o", help="The TSV to write the candidates to.")) -> None:
+    """Write the candidate clauses the rules propose from the imported graph, as review rows."""
+    from keqa.kg import curate
+
+    if out.exists() and out.is_dir():
+        raise BadInput(f"{out} is a folder", hint="name a file, e.g. candidates.tsv")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.touch()
+    except OSError as err:
+        raise BadInput(f"cannot write {out}: {err.strerror}") from None
+    from keqa.scenes.loader import load_facts
+
+    ensure_schema()
+    with connect() as conn:
+        with conn.transaction():
+            load_facts(conn)    # which types are structural (walls, floor): never a question's objects
+        candidates = curate.propose(conn)
+    curate.write_candidates(candidates, out)
+    console.print(f"{len(candidates):,} candidate clauses, "
+                  f"{sum(len(c.categories) for c in candidates):,} (type, clause) pairs -> {out}")
+
+
+@curate_app.command("load")
+def curate_load() -> None:
+    """Reload the shipped review (keqa/kg/curated/clauses.tsv) into the database."""
+    from keqa.kg import curate
+
+    ensure_schema()
+    with connect() as conn:
+        with conn.transaction():
+            c = curate.load(conn)
+    console.print(f"{c['clauses_kept']:,} of {c['clauses_reviewed']:,} clauses kept; {c['triplets']:,} triplets")
+
+
+@curate_app.command("show")
+def curate_show(
+    phrase: str = typer.Argument(..., help='A clause as a question says it: "cut food".'),
+    relation: str = typer.Option(None, "--relation", "-r", help="Only this relation (UsedFor, IsA, ...)."),
+) -> None:
+    """The reviewed clauses a phrase matches: verdict, reason, and the types kept."""
+    with connect() as conn:
+        rows = conn.execute("""
+            SELECT r.name, k.entity, k.verdict, coalesce(k.phrase, k.proposed_phrase),
+                   array_to_string(k.categories, ', '), array_to_string(k.proposed_categories, ', '), k.reason
+              FROM keqa.kg_curated_clauses k JOIN keqa.kg_relations r USING (relation)
+             WHERE (k.phrase_norm = keqa.normalize_phrase(%s) OR k.phrase_key = keqa.phrase_key(%s)
+                    OR k.entity = keqa.word_to_knowledge_graph_entity(%s))
+               AND (%s::text IS NULL OR r.name = %s)
+             ORDER BY 1, 2""", (phrase, phrase, phrase, relation, relation)).fetchall()
+    if not rows:
+        console.print(f"no reviewed clause matches {phrase!r}")
+        raise typer.Exit(1)
+    for name, entity, verdict, said, cats, proposed, reason in rows:
+        console.print(f"[bold]{name}[/bold] {said!r} ({entity}): {verdict} - {reason}")
+        console.print(f"  types: {cats if verdict == 'keep' else '-'}   (ConceptNet proposed: {proposed})")

@@ -4,7 +4,8 @@ One transaction replaces the graph, so an interrupted import leaves the old one 
 edges are normalised (keqa.kg.conceptnet), filtered for wrong senses (keqa.kg.senses), merged
 across sources (weights and sources kept), linked to the AI2-THOR categories through the alias
 table, closed under IsA (3 hops), and restricted like the paper to the edges that touch a type
-directly or through its IsA chain. Object categories are updated in place, never dropped: scene
+directly or through its IsA chain; the reviewed clauses (keqa.kg.curate) give the curated
+graph questions use. Object categories are updated in place, never dropped: scene
 tables refer to them.
 """
 
@@ -18,7 +19,7 @@ from typing import Iterable
 from psycopg import sql
 from tqdm import tqdm
 
-from keqa.kg import conceptnet, senses
+from keqa.kg import conceptnet, curate, senses
 from keqa.kg.conceptnet import RawEdge
 
 MAX_ISA_HOPS = 3
@@ -40,6 +41,7 @@ class ImportReport:
     categories: int = 0
     linked_categories: int = 0
     closure_rows: int = 0
+    curated: dict = field(default_factory=dict)     # keqa.kg.curate.curated_counts
     seconds: float = 0.0
 
 
@@ -94,6 +96,7 @@ def import_graph(conn, edges: Iterable[RawEdge] | None = None, *, sources=concep
         report.linked_categories = conn.execute(
             "SELECT count(DISTINCT category) FROM keqa.category_entities").fetchone()[0]
         report.closure_rows = _count(conn, "keqa.category_isa_closure")
+        report.curated = curate.load(conn) if curate.has_tables(conn) else {}
     report.seconds = time.perf_counter() - started
     return report
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from keqa.kg import curate
+
 
 def graph_stats(conn) -> dict:
     one = lambda q: conn.execute(q).fetchone()[0]  # noqa: E731
@@ -33,4 +35,5 @@ def graph_stats(conn) -> dict:
         "isa_closure_by_hops": {str(h): n for h, n in conn.execute(
             "SELECT hops, count(*) FROM keqa.category_isa_closure GROUP BY 1 ORDER BY 1")},
     }
+    stats["curated"] = curate.curated_counts(conn) if curate.has_tables(conn) else {}
     return stats

@@ -1,4 +1,5 @@
--- Programs over the session room's scene graph (keqa 1.2), on real objects of FloorPlan1's
+-- Programs over the session room's scene graph (keqa 1.2; knowledge from the curated graph since
+-- 1.3), on real objects of FloorPlan1's
 -- default scene: the island countertop with an apple, a tomato, a bowl and a butter knife on
 -- it; a second countertop with the salt and pepper shakers; the fridge with an egg in it; the
 -- knife in a drawer (the drawer left out here).
@@ -43,7 +44,7 @@ SET LOCAL keqa.room = 'FloorPlan1_regress';
 SELECT keqa.objects_named('apples') AS apples, keqa.objects_named('a salt shaker') AS salt_shaker,
        keqa.objects_named('toilets') AS toilets, keqa.objects_named('xyzzy') AS nothing;
 SELECT keqa.objects_with('UsedFor', 'cut food', 1) AS used_to_cut_food;
-SELECT keqa.objects_with('IsA', 'fruit', 2) AS a_type_of_fruit;
+SELECT keqa.objects_with('IsA', 'produce', 1) AS a_type_of_produce, keqa.objects_with('IsA', 'fruit', 1) AS fruit_was_dropped;
 SELECT keqa.objects_related(keqa.objects_all(), 'on', keqa.objects_named('countertop')) AS on_a_countertop;
 SELECT keqa.objects_related(keqa.objects_all(), 'in', keqa.objects_named('fridge')) AS in_the_fridge;
 SELECT keqa.objects_related(keqa.objects_named('pepper shaker'), 'near', keqa.objects_named('salt shaker')) AS pepper_near_salt;
@@ -51,7 +52,7 @@ SELECT keqa.objects_related(keqa.objects_named('pepper shaker'), 'near', keqa.ob
 SELECT cardinality(keqa.objects_related(keqa.objects_with('UsedFor', 'cut food', 1), 'near',
                                         keqa.objects_named('salt shaker'))) AS answer;
 SELECT keqa.enumerate_objects(keqa.objects_related(keqa.objects_all(), 'on', keqa.objects_named('counter top'))) AS what_is_on_a_counter;
-SELECT keqa.objects_and(keqa.objects_with('IsA', 'fruit', 2), keqa.objects_related(keqa.objects_all(), 'near', keqa.objects_named('bowl'))) AS fruit_near_the_bowl,
+SELECT keqa.objects_and(keqa.objects_with('IsA', 'produce', 1), keqa.objects_related(keqa.objects_all(), 'near', keqa.objects_named('bowl'))) AS produce_near_the_bowl,
        keqa.objects_or(keqa.objects_named('egg'), keqa.objects_named('tomato')) AS egg_or_tomato;
 SELECT cardinality(keqa.objects_named('apples')) > cardinality(keqa.objects_named('eggs')) AS more_apples_than_eggs;
 SELECT keqa.categories_named('salt shakers') AS salt_shakers, keqa.categories_with('UsedFor', 'cut food', 1) AS cut_food;
