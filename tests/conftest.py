@@ -60,12 +60,13 @@ def db_url(keqa_home) -> str:
     return url
 
 
-def load_rooms(url: str, floorplans: list[int], variants: int) -> None:
-    """Build real rooms of these FloorPlans (variants 0..variants-1) into the database at ``url``."""
+def load_rooms(url: str, floorplans: list[int], variants: int, only: set[str] | None = None) -> None:
+    """Build real rooms of these FloorPlans (variants 0..variants-1; with ``only``, just those room
+    ids) into the database at ``url``."""
     from keqa.scenes import loader
 
     with psycopg.connect(url) as c:
-        loader.load(c, floorplans=floorplans, variants=variants, progress=False)
+        loader.load(c, floorplans=floorplans, variants=variants, progress=False, only=only)
 
 
 @pytest.fixture

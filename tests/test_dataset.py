@@ -105,9 +105,9 @@ def test_programs_quote_the_question(keqa_jsonl):
     ("UsedFor", "cut food", True), ("UsedFor", "help you", False),
 ])
 def test_knowledge_clauses_read_as_english(relation, phrase, reads_well):
-    from keqa.dataset.knowledge import _reads_well
+    from keqa.kg.curate import reads_well as proposed
 
-    assert _reads_well(relation, phrase) is reads_well
+    assert proposed(relation, phrase) is reads_well
 
 
 def test_acronyms_take_a_plain_plural():

@@ -39,15 +39,21 @@ def generate(
     console.print(f"wrote {report.out}; took {report.seconds['total']:.0f} s")
 
 
+_FEATURE_COLUMNS = ("scene_relation", "knowledge_clause", "connector_or", "connector_and", "filters_1", "filters_2",
+                    "filters_3")
+
+
 @app.command()
 def stats(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
     """The dataset's sizes and answer distributions per subset, split and question type."""
-    from keqa.dataset.stats import dataset_stats
+    from keqa.dataset.stats import dataset_stats, split_shift
 
     migrate.migrate()
     with connect() as conn:
         s = dataset_stats(conn)
+    shift = split_shift(s)
     if as_json:
+        s = {**s, "split_shift_points": shift} if shift else s
         typer.echo(json.dumps(s, indent=2))
         return
     if not s:
@@ -62,6 +68,15 @@ def stats(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
                 answers = ", ".join(f"{a}: {n:,} ({n / e['count']:.0%})" for a, n in e["answers"].items())
                 table.add_row(qtype, f"{e['count']:,}", f"{e['share']:.0%}", answers)
             console.print(table)
+        if subset in shift:
+            features = Table("type", *(k.replace("_", " ") for k in _FEATURE_COLUMNS), "largest shift",
+                             title=f"{subset}: language features, train / test (% of questions)")
+            for qtype in splits["train"]["types"]:
+                tr = splits["train"]["types"][qtype].get("features", {})
+                te = splits["test"]["types"].get(qtype, {}).get("features", {})
+                features.add_row(qtype, *(f"{tr.get(k, 0):.0%} / {te.get(k, 0):.0%}" for k in _FEATURE_COLUMNS),
+                                 f"{shift[subset][qtype]:.1f} pts")
+            console.print(features)
 
 
 @app.command()

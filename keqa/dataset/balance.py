@@ -49,13 +49,19 @@ def _cannot(what: str) -> KeqaError:
 
 
 def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, str], unit_groups: dict[int, str],
-           room_groups: list[str], per_room: int, seed: str) -> list[list[int]]:
+           room_groups: list[str], per_room: int, seed: str, unit_features: dict[int, str] | None = None,
+           mix: dict[str, dict[str, float]] | None = None) -> list[list[int]]:
     """Choose the questions of every room.
 
     ``candidates[r]`` lists room r's (unit, answer class, tree); ``unit_types`` and ``unit_groups``
     give a unit's question type and room type, ``room_groups`` each room's room type. Returns, per
     room, the chosen tree ids: every chosen unit has each answer of its type equally often, and
     each type has exactly ``targets()`` questions per answer.
+
+    ``unit_features`` names each unit's language features (relations, knowledge clauses,
+    connectors, filters: ``features()``) and ``mix`` the share of each per question type: the
+    copies of a room type's units are shared out over the features in that mix as far as the
+    units allow, so that two splits balanced to one mix say their questions alike.
     """
     rng = random.Random(seed)
     want = targets(len(candidates), per_room)
@@ -85,12 +91,22 @@ def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, s
         # with them. Ties in a seeded random order.
         rng.shuffle(units)
         units.sort(key=lambda u: -limit[u])
-        copies.update(_spread(units, limit, n))
+        if unit_features is None or mix is None:
+            copies.update(_spread(units, limit, n))
+            continue
+        classes: dict[str, list[int]] = defaultdict(list)
+        for u in units:
+            classes[unit_features[u]].append(u)
+        quota = _quotas({k: sum(limit[u] for u in us) for k, us in classes.items()}, mix.get(qtype, {}), n)
+        for feature, members in sorted(classes.items()):
+            if quota.get(feature):
+                copies.update(_spread(members, limit, quota[feature]))
 
     chosen: list[list[int]] = [[] for _ in candidates]
     for g in groups:
         rooms = [r for r, rg in enumerate(room_groups) if rg == g]
-        for r, cells in _fill_group(rooms, g, complete, unit_types, rooms_with, copies, limit, per_room, rng).items():
+        for r, cells in _fill_group(rooms, g, complete, unit_types, rooms_with, copies, limit, per_room, rng,
+                                    unit_features).items():
             chosen[r] = sorted(tree_of[(r, u, c)] for u, c in cells)
     return chosen
 
@@ -130,6 +146,55 @@ def _allocate(want: dict[str, int], supply: dict[str, int], available: dict[tupl
     return {k: int(round(x)) for k, x in zip(keys, result.x[:n]) if round(x) > 0}
 
 
+def _quotas(capacity: dict[str, int], mix: dict[str, float], total: int) -> dict[str, int]:
+    """``total`` copies over feature classes in the proportions of ``mix``, none over its capacity;
+    what a class cannot take goes to the others in the mix, then to classes outside it."""
+    quota = dict.fromkeys(capacity, 0)
+    left = total
+    for active in ({k for k in capacity if mix.get(k, 0) > 0}, set(capacity)):
+        while left:
+            open_ = sorted(k for k in active if quota[k] < capacity[k])
+            if not open_:
+                break
+            weight = {k: mix.get(k, 0) or 1.0 for k in open_}
+            scale = left / sum(weight.values())
+            give = {k: min(int(weight[k] * scale), capacity[k] - quota[k]) for k in open_}
+            if not any(give.values()):   # fewer copies left than classes: largest remainders first
+                k = max(open_, key=lambda k: (weight[k] * scale - int(weight[k] * scale), k))
+                give = {k: 1}
+            for k, g in give.items():
+                quota[k] += g
+                left -= g
+    if left:
+        raise _cannot(f"{total} questions over the features' capacity {sum(capacity.values())}")
+    return quota
+
+
+def features(question) -> str:
+    """What the split-shift figures compare: whether a question has a scene relation and a knowledge
+    clause, its connectors, and its filters per group ("rel|kg|or|2")."""
+    filters = list(question.filters())
+    return "|".join((
+        "rel" if any(f.relation for f in filters) else "norel",
+        "kg" if any(f.head_kind == "knowledge" for f in filters) else "nokg",
+        "+".join(sorted({g.connector for g in question.groups if g.connector})) or "single",
+        str(max(len(g.filters) for g in question.groups))))
+
+
+def mix_of(questions) -> dict[str, dict[str, float]]:
+    """Per question type, the share of each feature class among ``questions``."""
+    counts: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for q in questions:
+        counts[q.qtype][features(q)] += 1
+    return {t: {k: n / sum(c.values()) for k, n in sorted(c.items())} for t, c in counts.items()}
+
+
+def shift(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> float:
+    """The largest difference, in points, between two mixes' shares of one feature class of a type."""
+    return max((abs(a.get(t, {}).get(k, 0) - b.get(t, {}).get(k, 0)) * 100
+                for t in set(a) | set(b) for k in set(a.get(t, {})) | set(b.get(t, {}))), default=0.0)
+
+
 def _spread(units: list[int], limit: dict[int, int], total: int) -> dict[int, int]:
     """Copies per unit summing to ``total``, as even as the limits allow (many units, few copies each)."""
     copies = dict.fromkeys(units, 0)
@@ -145,7 +210,7 @@ def _spread(units: list[int], limit: dict[int, int], total: int) -> dict[int, in
     return copies
 
 
-def _fill_group(rooms, group, complete, unit_types, rooms_with, copies, limit, per_room, rng):
+def _fill_group(rooms, group, complete, unit_types, rooms_with, copies, limit, per_room, rng, unit_features=None):
     """Fill one room type's rooms; where a unit's copies cannot all be placed, others take them."""
     units = {u for (g, _), us in complete.items() if g == group for u in us}
     gave_up: set[int] = set()
@@ -159,15 +224,21 @@ def _fill_group(rooms, group, complete, unit_types, rooms_with, copies, limit, p
         for (g, qtype), members in complete.items():
             if g != group:
                 continue
-            lacking = sum(short.get(u, 0) for u in members)
+            lacking = {u: short[u] for u in members if u in short}
             spare = [u for u in members if u not in gave_up and copies.get(u, 0) < limit[u]]
             rng.shuffle(spare)
             spare.sort(key=lambda u: copies.get(u, 0) - limit[u])
-            for unit in spare:
-                if lacking == 0:
-                    break
-                copies[unit] = copies.get(unit, 0) + 1
-                lacking -= 1
+            feature = (unit_features or {}).get
+            for unit_short, missing in sorted(lacking.items()):
+                # a unit of the short one's features first, so that the mix holds
+                for unit in sorted(spare, key=lambda u: feature(u) != feature(unit_short)):
+                    if missing == 0:
+                        break
+                    if copies.get(unit, 0) < limit[unit]:
+                        copies[unit] = copies.get(unit, 0) + 1
+                        missing -= 1
+                lacking[unit_short] = missing
+            lacking = sum(lacking.values())
             if lacking:
                 raise _cannot(f"{qtype} questions in the {group} rooms ({lacking} short)")
     raise _cannot(f"the {group} rooms: room filling did not converge")

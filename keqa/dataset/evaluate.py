@@ -41,6 +41,10 @@ class RoomGraph:
     def count(self, category: str) -> int:
         return len(self.by_category.get(category, ()))
 
+    def counts(self) -> dict[str, int]:
+        """Objects per category: what a question's articles depend on ("the sink" of the one sink)."""
+        return {c: len(ids) for c, ids in self.by_category.items()}
+
 
 class Evaluator:
     def __init__(self, knowledge: dict[Knowledge, frozenset[str]]):

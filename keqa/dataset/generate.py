@@ -42,6 +42,8 @@ QUESTIONS_PER_ROOM = 10
 POOL_SIZE = 1500          # trees per room type and question type
 CANDIDATES_PER_TYPE = 300  # trees each room evaluates per question type (the paper's pool size)
 ROOMS_PER_TASK = 50
+SHIFT_ROUNDS = 4           # balancing passes over the two splits to agree on a mix of language features
+SHIFT_POINTS = 1.0         # the largest difference of a feature's share (points) the passes stop at
 
 
 @dataclass
@@ -97,7 +99,12 @@ def build_context(conn, subset: str, seed: int) -> Context:
     return Context(subset, seed, labels, {k: kb.categories[k] for k in used}, trees, pools)
 
 
-def _valid(q: Question, answer) -> bool:
+def _valid(q: Question, answer, room: RoomGraph) -> bool:
+    """An answer of the paper's ranges, to a question a person would ask in this room: a relation
+    to an object the room does not hold only where "no" or "none" answers it as a person would
+    (Existence, Counting), never in a comparison or a list."""
+    if q.qtype in ("comparing", "enumerating") and any(room.count(f.target) == 0 for f in q.filters() if f.target):
+        return False
     if q.qtype == "counting":
         return answer <= 4
     if q.qtype == "enumerating":
@@ -131,7 +138,7 @@ def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, st
             for tree in rng.sample(pool, min(CANDIDATES_PER_TYPE, len(pool))):
                 q = ctx.trees[tree]
                 answer = evaluator.answer(q, room)
-                if _valid(q, answer):
+                if _valid(q, answer, room):
                     found[tree] = answer_class(q, answer)
         out.append((room.room_id, room.split, room.room_type, found))
     return out
@@ -165,7 +172,7 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
                 q = ctx.trees[ranked[rank]]
                 qid = f"{ctx.subset}-{room_id}-{k:02d}"
                 words_seed = f"{ctx.seed}/{ctx.subset}-{room_id}-{rank:02d}"
-                text, words = renderer.question(q, random.Random(words_seed))
+                text, words = renderer.question(q, random.Random(words_seed), room.counts())
                 answer = evaluator.answer(q, room)
                 answer_sql = programs.answer_sql(q, words)
                 got = conn.execute(answer_sql).fetchone()[0]
@@ -182,15 +189,19 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
 
 # -- the parent ---------------------------------------------------------------------------------
 
-def _balance(context: Context, part: list[tuple[str, str, dict[int, str]]], seed: str):
-    """Balance per tree; where the rooms are too few for that, per sub-tag signature."""
+def _balance(context: Context, part: list[tuple[str, str, dict[int, str]]], seed: str,
+             mix: dict[str, dict[str, float]]):
+    """Balance per tree, its copies shared out over language features by ``mix``; where the rooms
+    are too few for that, per sub-tag signature."""
     tree_types = {i: q.qtype for i, q in enumerate(context.trees)}
     tree_groups = {i: room_type for room_type, pools in context.pools.items()
                    for ids in pools.values() for i in ids}
     room_groups = [room_type for _, room_type, _ in part]
     by_tree = [[(tree, cls, tree) for tree, cls in sorted(c.items())] for _, _, c in part]
+    tree_features = {i: balance.features(q) for i, q in enumerate(context.trees)}
     try:
-        return balance.select(by_tree, tree_types, tree_groups, room_groups, QUESTIONS_PER_ROOM, seed), "tree"
+        return balance.select(by_tree, tree_types, tree_groups, room_groups, QUESTIONS_PER_ROOM, seed,
+                              tree_features, mix), "tree"
     except KeqaError:
         pass
     signatures: dict[str, int] = {}
@@ -247,11 +258,24 @@ def generate(subset: str, rooms: list[str] | None = None, workers: int = 1, seed
 
     t = time.perf_counter()
     chosen: dict[str, list[int]] = {}
-    for split in ("train", "test"):
-        part = [(room, room_type, c) for room, s, room_type, c in found if s == split]
-        if part:
-            picks, report.balanced_by[split] = _balance(context, part, f"{seed}/{subset}/{split}")
-            chosen.update({room: trees for (room, _, _), trees in zip(part, picks)})
+    # No split shift: each split's copies are shared out over the language features by a mix. The
+    # test split (fewer rooms: less freedom) starts at the grammar's own mix, the train split takes
+    # the mix the test split got; where the train split cannot follow (too few units of a kind),
+    # the test split takes the train split's mix, and so on until they agree.
+    parts = {split: [(room, room_type, c) for room, s, room_type, c in found if s == split]
+             for split in ("test", "train")}
+    mix, got = balance.mix_of(context.trees), {}
+    for _ in range(SHIFT_ROUNDS):
+        for split, part in parts.items():
+            if part:
+                picks, report.balanced_by[split] = _balance(context, part, f"{seed}/{subset}/{split}", mix)
+                got[split] = dict(zip((room for room, _, _ in part), picks))
+                mix = balance.mix_of(context.trees[i] for trees in picks for i in trees)
+        if len(got) < 2 or balance.shift(*(balance.mix_of(context.trees[i] for trees in got[s].values()
+                                                          for i in trees) for s in got)) <= SHIFT_POINTS:
+            break
+    for picks in got.values():
+        chosen.update(picks)
     report.seconds["balance"] = time.perf_counter() - t
 
     t = time.perf_counter()

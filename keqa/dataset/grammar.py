@@ -15,7 +15,6 @@ class Grammar:
     display: dict[str, str]
     units: dict[str, str]
     relations: dict[str, list[str]]
-    target_articles: list[str]
     knowledge: dict[str, dict]          # relation -> {hops, np, vp}
     counting_answers: list[int]
     enumerating_objects: list[int]
@@ -25,6 +24,12 @@ class Grammar:
     intersections: tuple[str, ...] = ("{noun} that {clauses}",)
     clause_joiners: tuple[str, ...] = (" and ",)
     unions: tuple[str, ...] = ("{first} or {last}",)
+    # A union whose filters say more than a noun ("items over a houseplant that are a type of
+    # switch, or shelves on a side table"): the comma before "or" ends the clause before it.
+    long_unions: tuple[str, ...] = ("{first}, or {last}",)
+    # A target's article where the room is not known (training's paraphrases): drawn from these.
+    # Where it is, "the" says the room's one object of that category, "a" any other case.
+    target_articles: tuple[str, ...] = ("a", "the")
 
     def hops(self, relation: str) -> int:
         return self.knowledge[relation]["hops"]
@@ -39,7 +44,6 @@ def load_grammar() -> Grammar:
         display=data["nouns"]["display"],
         units=data["nouns"]["units"],
         relations=data["relations"],
-        target_articles=data["targets"]["article"],
         knowledge=data["knowledge"],
         counting_answers=data["answers"]["counting"],
         enumerating_objects=data["answers"]["enumerating_objects"],

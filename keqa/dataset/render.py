@@ -80,17 +80,31 @@ class Renderer:
         noun = rng.choice(self.grammar.generic_nouns)
         return self.inflect.plural_noun(noun) if plural else noun
 
-    def relation(self, f: Filter, rng: random.Random) -> tuple[str, str]:
-        """("near a sink", "sink")."""
+    def relation(self, f: Filter, rng: random.Random, counts: dict[str, int] | None = None) -> tuple[str, str]:
+        """("near the sink", "sink"): "the" where the room (``counts``: category -> objects) has
+        exactly one object of the target's category, "a" otherwise; drawn where it is not known."""
         target, quoted = self.noun(f.target, plural=False)
-        article = rng.choice(self.grammar.target_articles)
-        said = self.a(target) if article == "a" else f"the {target}"
+        if counts is None:
+            article = rng.choice(self.grammar.target_articles)
+        else:
+            article = "the" if counts.get(f.target, 0) == 1 else "a"
+        if article == "the":
+            said = f"the {target}"
+        else:   # a noun that is plural already takes no "a" ("near blinds")
+            said = target if self.inflect.singular_noun(target.split(" ")[-1]) else self.a(target)
         return fill(rng.choice(self.grammar.relations[f.relation]), {"t": said}), quoted
 
     # -- noun phrases ----------------------------------------------------------------------------
 
-    def filter_np(self, f: Filter, rng: random.Random, plural: bool) -> tuple[str, str | None, str | None]:
-        """A filter as a noun phrase: (text, head words, target words)."""
+    def filter_np(self, f: Filter, rng: random.Random, plural: bool, counts: dict[str, int] | None = None,
+                  relation_first: bool = True) -> tuple[str, str | None, str | None]:
+        """A filter as a noun phrase: (text, head words, target words). A knowledge clause with a
+        relation says the relation first ("objects near the sink that are used to cut food"), so
+        that the relation never reads as part of the clause ("used to cut food near the sink")."""
+        if isinstance(f.head, Knowledge) and f.relation and relation_first:
+            said, target = self.relation(f, rng, counts)
+            clause = self._fill(rng.choice(self.grammar.knowledge[f.head.relation]["vp"]), plural, x=f.head.phrase)
+            return f"{self.generic(rng, plural)} {said} that {clause}", f.head.phrase, target
         if f.head is None:
             text, head = self.generic(rng, plural), None
         elif isinstance(f.head, str):
@@ -101,17 +115,20 @@ class Renderer:
             head = f.head.phrase
         target = None
         if f.relation:
-            said, target = self.relation(f, rng)
+            said, target = self.relation(f, rng, counts)
             text = f"{text} {said}"
         return text, head, target
 
-    def group_np(self, g: Group, rng: random.Random, plural: bool) -> tuple[str, list, list]:
+    def group_np(self, g: Group, rng: random.Random, plural: bool,
+                 counts: dict[str, int] | None = None) -> tuple[str, list, list]:
         """The group as a noun phrase; in the singular with its article ("an apple or a knife")."""
         if g.connector != "and":
-            parts = [self.filter_np(f, rng, plural) for f in g.filters]
+            parts = [self.filter_np(f, rng, plural, counts) for f in g.filters]
             texts = [p[0] if plural else self.a(p[0]) for p in parts]
-            text = texts[0] if len(texts) == 1 else fill(self.pick(self.grammar.unions, rng), {
-                "first": ", ".join(texts[:-1]), "last": texts[-1]})
+            long = len(texts) > 2 or any(f.relation or isinstance(f.head, Knowledge) for f in g.filters[:-1])
+            text = texts[0] if len(texts) == 1 else fill(
+                self.pick(self.grammar.long_unions if long else self.grammar.unions, rng),
+                {"first": ", ".join(texts[:-1]), "last": texts[-1]})
             return text, [p[1] for p in parts], [p[2] for p in parts]
         # The intersection: one head, then every filter's clause ("objects that are used to cut
         # food and are near a sink").
@@ -130,7 +147,7 @@ class Renderer:
                 clauses.append(self._fill(form, plural, x=f.head.phrase))
                 head = f.head.phrase
             if f.relation:
-                said, target = self.relation(f, rng)
+                said, target = self.relation(f, rng, counts)
                 clauses.append(f"{'are' if plural else 'is'} {said}")
             heads.append(head)
             targets.append(target)
@@ -140,14 +157,15 @@ class Renderer:
 
     # -- questions -------------------------------------------------------------------------------
 
-    def question(self, q: Question, rng: random.Random) -> tuple[str, Words]:
+    def question(self, q: Question, rng: random.Random, counts: dict[str, int] | None = None) -> tuple[str, Words]:
+        """The question in words; ``counts`` (category -> objects in the room) chooses the targets' articles."""
         key = f"comparing_{q.comparator}" if q.qtype == "comparing" else q.qtype
         template = rng.choice(self.grammar.questions[key])
         heads, targets, slots = [], [], {}
         for i, g in enumerate(q.groups, start=1):
             name = "np" if len(q.groups) == 1 else f"np{i}"
             plural = f"{{{name}:pl}}" in template
-            text, h, t = self.group_np(g, rng, plural)
+            text, h, t = self.group_np(g, rng, plural, counts)
             slots[f"{name}:pl" if plural else f"{name}:a"] = text
             heads += h
             targets += t

@@ -71,7 +71,8 @@ class TreeSampler:
         """A group of filters. What an Enumerating question lists (``listing``) must not be told by
         its words: its filters never name a category, their clauses are broad, and together
         they can select at least ``BROAD`` categories."""
-        broad = ("knowledge", "any"), (0.6, 0.4)
+        # A room type whose clauses are all narrow lists what lies somewhere ("objects on the bed").
+        broad = (("knowledge", "any"), (0.6, 0.4)) if self.broad else (("any",), (1.0,))
         if self.subset == "keqa":
             return Group((self.filter(rng, *broad, broad=True) if listing else self.filter(rng),))
         while True:

@@ -63,10 +63,10 @@ def _rows(layout: list[rooms.Room]):
                    o.pickupable, o.placement)
 
 
-def _build(job: tuple[int, int, int]) -> tuple[list[tuple], list[tuple]]:
-    """A worker's job: one FloorPlan's rooms, as room rows and object rows."""
-    floorplan, variants, seed = job
-    layout = rooms.build_layout(floorplan, variants, seed)
+def _build(job: tuple) -> tuple[list[tuple], list[tuple]]:
+    """A worker's job: one FloorPlan's rooms (all its variants, or those named), as room rows and object rows."""
+    floorplan, variants, seed, only = job
+    layout = rooms.build_layout(floorplan, variants, seed, only)
     room_rows = [(r.room_id, thor.layout_id(floorplan), r.variant, r.agent_position.round(5).tolist(), r.agent_yaw)
                  for r in layout]
     return room_rows, list(_rows(layout))
@@ -100,8 +100,9 @@ def write_floorplan(conn, room_rows: list[tuple], object_rows: list[tuple]) -> t
 
 
 def load(conn, floorplans: list[int] | None = None, variants: int = thor.VARIANTS, seed: int = rooms.DEFAULT_SEED,
-         workers: int = 1, progress: bool = True) -> LoadReport:
-    """Build and write the rooms of ``floorplans`` (default all), variants 0..variants-1 each.
+         workers: int = 1, progress: bool = True, only: set[str] | None = None) -> LoadReport:
+    """Build and write the rooms of ``floorplans`` (default all), variants 0..variants-1 each; with
+    ``only``, write just those room ids (each room is the same as in a full load: seeded per room).
 
     Each FloorPlan is its own transaction, so ``conn`` should have none open (or be in autocommit).
     """
@@ -110,12 +111,16 @@ def load(conn, floorplans: list[int] | None = None, variants: int = thor.VARIANT
     report = LoadReport(floorplans=len(floorplans))
     with conn.transaction():
         load_facts(conn)
-    jobs = [(fp, variants, seed) for fp in floorplans]
-    bar = tqdm(total=len(jobs) * variants, desc="building and loading rooms", unit=" rooms", disable=not progress)
+    wanted = None if only is None else {
+        fp: {int(r.rsplit("_v", 1)[1]) for r in only if r.rsplit("_v", 1)[0] == thor.layout_id(fp)} for fp in floorplans}
+    jobs = [(fp, variants, seed, None if wanted is None else wanted[fp]) for fp in floorplans]
+    bar = tqdm(total=sum(variants if w is None else len(w) for *_, w in jobs), desc="building and loading rooms", unit=" rooms", disable=not progress)
     # Spawned, not forked: a forked child would share this process's database connection.
     pool = multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
         for room_rows, object_rows in (pool.imap(_build, jobs) if pool else map(_build, jobs)):
+            if not room_rows:
+                continue
             with conn.transaction():
                 placements, n = write_floorplan(conn, room_rows, object_rows)
             report.rooms += len(room_rows)

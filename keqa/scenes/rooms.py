@@ -44,6 +44,8 @@ def build_room(floorplan: int, variant: int, seed: int = DEFAULT_SEED) -> Room:
     return Room(rid, floorplan, variant, agent, float(episode["agent_rotation"]), objects)
 
 
-def build_layout(floorplan: int, variants: int = thor.VARIANTS, seed: int = DEFAULT_SEED) -> list[Room]:
-    """Variants 0..variants-1 of one FloorPlan."""
-    return [build_room(floorplan, v, seed) for v in range(variants)]
+def build_layout(floorplan: int, variants: int = thor.VARIANTS, seed: int = DEFAULT_SEED,
+                 only: set[int] | None = None) -> list[Room]:
+    """Variants 0..variants-1 of one FloorPlan (with ``only``, those of them); each room is seeded
+    on its own, so a room is the same built alone or with its layout."""
+    return [build_room(floorplan, v, seed) for v in range(variants) if only is None or v in only]

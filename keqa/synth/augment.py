@@ -39,7 +39,7 @@ def paraphrase_grammar() -> Grammar:
     knowledge = {r: {**base.knowledge[r], **data["knowledge"].get(r, {})} for r in base.knowledge}
     return dataclasses.replace(
         base, questions=data["questions"], generic_nouns=data["nouns"]["generic"],
-        relations=data["relations"], target_articles=data["targets"]["article"], knowledge=knowledge,
+        relations=data["relations"], target_articles=tuple(data["targets"]["article"]), knowledge=knowledge,
         **{k: tuple(v) for k, v in data["groups"].items()})
 
 
@@ -53,13 +53,9 @@ class _Renderer(Renderer):
     def a(self, phrase: str) -> str:
         return phrase if phrase.split(" ")[0] in PRONOUNS else super().a(phrase)
 
-    def filter_np(self, f: Filter, rng: random.Random, plural: bool):
-        """Sometimes the relation before the knowledge clause: "things near the sink that are used to cut food"."""
-        if isinstance(f.head, Knowledge) and f.relation and rng.random() < 0.25:
-            said, target = self.relation(f, rng)
-            clause = self._fill(rng.choice(self.grammar.knowledge[f.head.relation]["vp"]), plural, x=f.head.phrase)
-            return f"{self.generic(rng, plural)} {said} that {clause}", f.head.phrase, target
-        return super().filter_np(f, rng, plural)
+    def filter_np(self, f: Filter, rng: random.Random, plural: bool, counts=None, relation_first: bool = True):
+        """Sometimes the knowledge clause before the relation: "things used to cut food near the sink"."""
+        return super().filter_np(f, rng, plural, counts, relation_first=rng.random() < 0.75)
 
 
 class Augmenter:
