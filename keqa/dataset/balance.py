@@ -59,9 +59,10 @@ def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, s
     each type has exactly ``targets()`` questions per answer.
 
     ``unit_features`` names each unit's language features (relations, knowledge clauses,
-    connectors, filters: ``features()``) and ``mix`` the share of each per question type: the
-    copies of a room type's units are shared out over the features in that mix as far as the
-    units allow, so that two splits balanced to one mix say their questions alike.
+    connectors, filters: ``features()``) and ``mix`` the share of each per room type and question
+    type ("kitchen/counting"): the copies of a room type's units are shared out over the features
+    in that mix as far as the units allow, so that two splits balanced to one mix say their
+    questions alike.
     """
     rng = random.Random(seed)
     want = targets(len(candidates), per_room)
@@ -97,7 +98,7 @@ def select(candidates: list[list[tuple[int, str, int]]], unit_types: dict[int, s
         classes: dict[str, list[int]] = defaultdict(list)
         for u in units:
             classes[unit_features[u]].append(u)
-        quota = _quotas({k: sum(limit[u] for u in us) for k, us in classes.items()}, mix.get(qtype, {}), n)
+        quota = _quotas({k: sum(limit[u] for u in us) for k, us in classes.items()}, mix.get(f"{g}/{qtype}", {}), n)
         for feature, members in sorted(classes.items()):
             if quota.get(feature):
                 copies.update(_spread(members, limit, quota[feature]))
@@ -182,15 +183,16 @@ def features(question) -> str:
 
 
 def mix_of(questions) -> dict[str, dict[str, float]]:
-    """Per question type, the share of each feature class among ``questions``."""
+    """Per room type and question type ("kitchen/counting"), the share of each feature class among
+    ``questions``, (room type, question) pairs."""
     counts: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
-    for q in questions:
-        counts[q.qtype][features(q)] += 1
+    for room_type, q in questions:
+        counts[f"{room_type}/{q.qtype}"][features(q)] += 1
     return {t: {k: n / sum(c.values()) for k, n in sorted(c.items())} for t, c in counts.items()}
 
 
 def shift(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> float:
-    """The largest difference, in points, between two mixes' shares of one feature class of a type."""
+    """The largest difference, in points, between two mixes' shares of one feature class."""
     return max((abs(a.get(t, {}).get(k, 0) - b.get(t, {}).get(k, 0)) * 100
                 for t in set(a) | set(b) for k in set(a.get(t, {})) | set(b.get(t, {}))), default=0.0)
 

@@ -264,17 +264,20 @@ def generate(subset: str, rooms: list[str] | None = None, workers: int = 1, seed
     # the test split takes the train split's mix, and so on until they agree.
     parts = {split: [(room, room_type, c) for room, s, room_type, c in found if s == split]
              for split in ("test", "train")}
-    mix, got = balance.mix_of(context.trees), {}
+    mix = balance.mix_of((room_type, context.trees[i]) for room_type, pools in context.pools.items()
+                         for ids in pools.values() for i in ids)
+    got: dict[str, dict] = {}
     for _ in range(SHIFT_ROUNDS):
         for split, part in parts.items():
             if part:
                 picks, report.balanced_by[split] = _balance(context, part, f"{seed}/{subset}/{split}", mix)
-                got[split] = dict(zip((room for room, _, _ in part), picks))
-                mix = balance.mix_of(context.trees[i] for trees in picks for i in trees)
-        if len(got) < 2 or balance.shift(*(balance.mix_of(context.trees[i] for trees in got[s].values()
-                                                          for i in trees) for s in got)) <= SHIFT_POINTS:
-            break
-    for picks in got.values():
+                mix = balance.mix_of((room_type, context.trees[i])
+                                     for (_, room_type, _), trees in zip(part, picks) for i in trees)
+                got[split] = (dict(zip((room for room, _, _ in part), picks)), mix)
+        if len(got) < 2 or "subtag" in report.balanced_by.values() or \
+                balance.shift(got["test"][1], got["train"][1]) <= SHIFT_POINTS:
+            break   # (balanced per sub-tag, too few rooms for trees, the features are not shared out)
+    for picks, _ in got.values():
         chosen.update(picks)
     report.seconds["balance"] = time.perf_counter() - t
 
