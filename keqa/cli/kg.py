@@ -11,7 +11,8 @@ from rich.console import Console
 from rich.table import Table
 
 from keqa.db import connect, migrate
-from keqa.errors import BadInput
+from keqa.errors import BadInput, DataMissing
+from keqa.paths import writable_file
 from keqa.kg import age, conceptnet, importer, rdf
 from keqa.kg.stats import graph_stats
 
@@ -58,6 +59,8 @@ def import_(
     rdf_file: Path = typer.Option(None, "--rdf", help="Load the graph from an RDF file instead."),
     rdf_format: str = typer.Option(None, "--format", help="RDF format (nt, ttl, jsonld); default from the file name."),
     no_age: bool = typer.Option(False, "--no-age", help="Do not build the Apache AGE (Cypher) mirror."),
+    replace: bool = typer.Option(False, "--replace", help="Import even a graph with no edges, or under a tenth "
+                                 "of the edges there are now (refused otherwise)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
     """Load the knowledge graph, replacing the one in the database (in one transaction)."""
@@ -65,10 +68,14 @@ def import_(
     if unknown:
         raise BadInput(f"unknown ConceptNet subset {', '.join(unknown)}",
                        hint=f"choose from {', '.join(conceptnet.SOURCES)}")
+    if rdf_file is not None:
+        rdf.rdf_format(rdf_file, rdf_format)
+        if not rdf_file.is_file():
+            raise DataMissing(f"RDF file {rdf_file} not found", hint="keqa kg export FILE writes one")
     ensure_schema()
     edges = rdf.read_edges(rdf_file, rdf_format) if rdf_file else None
     with connect() as conn:
-        report = importer.import_graph(conn, edges, sources=tuple(source), progress=not quiet)
+        report = importer.import_graph(conn, edges, sources=tuple(source), progress=not quiet, replace=replace)
         has_age = age.available(conn)
         mirror = None if no_age or not has_age else age.mirror(conn)
     print_report(report, mirror, age_missing=not has_age)
@@ -81,7 +88,8 @@ def export(
     graph: Graph = typer.Option(Graph.restricted, help="The K-EQA graph, or every imported edge."),
 ) -> None:
     """Write the knowledge graph as RDF (N-Triples, Turtle or JSON-LD)."""
-    rdf.rdf_format(path, rdf_format)  # a bad format fails before any work
+    rdf.rdf_format(path, rdf_format)  # a bad format or path fails before any work
+    writable_file(path, "the RDF file")
     with connect() as conn:
         n = rdf.export(conn, path, rdf_format, graph.value)
     console.print(f"wrote {n:,} triples to {path}")
@@ -157,11 +165,13 @@ def cypher(
     columns: str = typer.Option("result", "--columns", help="Comma-separated names of what it RETURNs."),
 ) -> None:
     """Run a Cypher query on the Apache AGE mirror of the K-EQA graph."""
+    names = [c.strip() for c in columns.split(",") if c.strip()]
+    age.check_query(query_text, names)   # before the database
     with connect() as conn:
         if not age.installed(conn):
             raise BadInput("Apache AGE is not installed in this database",
                            hint="it comes with the embedded server; run `keqa kg import` to build the mirror")
-        for row in age.cypher(conn, query_text, [c.strip() for c in columns.split(",") if c.strip()]):
+        for row in age.cypher(conn, query_text, names):
             typer.echo("\t".join(str(v) for v in row))
 
 
