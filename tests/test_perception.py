@@ -65,6 +65,7 @@ def _look_around(sim, conn, well: int):
 
     sense = make_perception("gt")
     seen_well: set[str] = set()
+    conn.commit()
     run = store.create_run(conn, ROOM, {"voxel": 0.05})
     for step, (yaw, horizon) in enumerate((y, h) for y in (0, 90, 180, 270) for h in (0, 30, 60)):
         event = _look(sim, yaw, horizon)
@@ -128,36 +129,38 @@ def test_what_a_frame_told_apart_keeps_a_row_of_cabinets_apart(sim, url):
 
 
 def test_what_an_open_drawer_shows_is_fused_where_it_rests_once_closed(sim):
-    """A drawer slides out when opened; the scan knows by how much (the simulator's metadata, open
-    and closed) and fusion moves what it sees in the open drawer back by that: the drawer's voxels
-    land in its closed box, where the scene graph has it."""
-    from keqa.memory.scan import _facing, _motion, _xyz
+    """A drawer slides out when opened; the agent knows by how much (it pulled it: OpenObject's
+    actionReturn) and fusion moves what it sees in the pulled-out box back by that: the drawer's
+    voxels land in its closed box, where the scene graph has it."""
+    from keqa.agent import _pulled_box, facing
     from keqa.perception.fusion import frame_voxels, unpack
 
     drawer = "Drawer|-00.50|+00.78|-01.45"
     e = sim.reset(ROOM)
-    closed = next(o for o in e.metadata["objects"] if o["objectId"] == drawer)
-    moved = _motion(sim, drawer, closed)
-    assert moved is not None and abs(moved[1][0]) > 0.1           # it slides out along x
-    target = _xyz(closed["position"])
+    box = sim.room.object(drawer).box            # the test's own set-up: the agent would have it from memory
+    target = box.mean(axis=0)
     points = sim.step(action="GetReachablePositions").metadata["actionReturn"]
     stand = min(points, key=lambda p: np.hypot(p["x"] - target[0] + 1.0, p["z"] - target[2]))
-    sim.step(action="OpenObject", objectId=drawer, forceAction=True)
     camera_y = stand["y"] + (e.metadata["cameraPosition"]["y"] - e.metadata["agent"]["position"]["y"])
-    yaw, horizon = _facing(_xyz(stand), camera_y, target)
+    yaw, horizon = facing(np.array([stand["x"], stand["y"], stand["z"]]), camera_y, target)
+    e = _look_from(sim, stand, yaw, horizon)
+    opened = sim.step(action="OpenObject", x=0.5, y=0.5, forceAction=True)     # pointing at it
+    assert opened.metadata["lastActionSuccess"], opened.metadata["errorMessage"]
+    moved = _pulled_box(tuple(box.ravel()), opened.metadata["actionReturn"]["moved"])
+    assert moved is not None and abs(moved[1][0]) > 0.1           # it slides out along x
     e = _look_from(sim, stand, yaw, horizon)
     assert drawer in e.instance_masks
     percept = make_perception("gt").perceive(e)
     percept.labels[~e.instance_masks[drawer]] = -1          # this drawer's pixels only (others are in view)
     index = categories().index("Drawer")
-    box = sim.room.object(drawer).box
     within = {}
     for shift in (moved, None):
         fv = frame_voxels(e, percept, 0.05, moved=shift)
         keys = unpack(fv.label_key[fv.label_category == index]) * 0.05 + 0.025   # voxel centres
         within[shift is None] = ((keys > box[0] - 0.05) & (keys < box[1] + 0.05)).all(axis=1).mean()
     assert within[False] > 0.95 and within[True] < within[False] - 0.3, within   # unmoved: where it slid to
-    sim.step(action="CloseObject", objectId=drawer, forceAction=True)
+    assert sim.step(action="CloseObject", x=0.5, y=0.5, forceAction=True).metadata["lastActionSuccess"]
+    assert not sim.open_ids
 
 
 def _look_from(c, p, yaw, horizon):

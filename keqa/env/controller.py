@@ -318,9 +318,11 @@ class Controller:
         y = float(agent.position[1])
         return True, "", [{"x": float(p[0]), "y": y, "z": float(p[1])} for p in self.reachable_positions()]
 
-    def _openable(self, agent_id: int, action: str, objectId, forceAction: bool):
+    def _openable(self, agent_id: int, action: str, objectId, forceAction: bool, x=None, y=None):
+        if (objectId is None) == (x is None or y is None):
+            raise BadInput(f"{action} needs objectId=... or the screen point x=..., y=... (0..1 from the top left)")
         if objectId is None:
-            raise BadInput(f"{action} needs objectId=...")
+            return self._pointed(agent_id, action, x, y, forceAction)
         obj = self.room.object(objectId)
         if obj.object_id not in self._entry_index:
             raise BadInput(f"{objectId} is a wall or the ceiling keqa adds to the room")
@@ -331,17 +333,43 @@ class Controller:
                          "and in view); pass forceAction=True to act anyway"
         return obj, ""
 
-    def _OpenObject(self, agent, agent_id, objectId=None, forceAction=False, openness=1.0, **kw):
+    def _pointed(self, agent_id: int, action: str, x, y, forceAction: bool):
+        """The object at screen point (x, y) of the agent's current frame, as ai2thor's x/y form of
+        OpenObject finds it: what the pixel shows, within reach unless forceAction."""
+        try:
+            x, y = float(x), float(y)
+        except (TypeError, ValueError):
+            raise BadInput(f"{action}: x and y are numbers in 0..1, not {x!r}, {y!r}") from None
+        if not (0.0 <= x <= 1.0 and 0.0 <= y <= 1.0):
+            raise BadInput(f"{action}: x and y are screen coordinates in 0..1, not {x:g}, {y:g}")
+        event = self._events[agent_id]
+        h, w = event._view.depth.shape
+        row, col = min(int(y * h), h - 1), min(int(x * w), w - 1)
+        index = int(event._view.object_index[row, col])
+        if index < 0:
+            return None, f"{action} failed: nothing at ({x:g}, {y:g})"
+        obj = self.room.objects[index]
+        if obj.object_id not in self._entry_index or not obj.openable:
+            return None, f"{action} failed: what lies at ({x:g}, {y:g}) is not openable"
+        if not forceAction and event._view.depth[row, col] > self._depth_limit()[row, col]:
+            return None, f"{action} failed: what lies at ({x:g}, {y:g}) is beyond reach " \
+                         f"({self.visibility_distance:g} m); pass forceAction=True to act anyway"
+        return obj, ""
+
+    def _OpenObject(self, agent, agent_id, objectId=None, forceAction=False, openness=1.0, x=None, y=None, **kw):
+        """Open by id or by pointing (x, y). actionReturn (keqa's, beyond ai2thor): {"moved": [dx, dy, dz]},
+        how far the agent pulled what it opened (a drawer slides out; a door turns: [0, 0, 0])."""
         self._no_args("OpenObject", kw)
-        obj, message = self._openable(agent_id, "OpenObject", objectId, forceAction)
+        obj, message = self._openable(agent_id, "OpenObject", objectId, forceAction, x, y)
         if obj is None:
             return False, message
         self._set_open(obj.object_id, float(openness) > 0)
-        return True, ""
+        shift = object_shifts(self.room, self.open_ids).get(obj.object_id, np.zeros(3))
+        return True, "", {"moved": [round(float(v), 4) for v in shift]}
 
-    def _CloseObject(self, agent, agent_id, objectId=None, forceAction=False, **kw):
+    def _CloseObject(self, agent, agent_id, objectId=None, forceAction=False, x=None, y=None, **kw):
         self._no_args("CloseObject", kw)
-        obj, message = self._openable(agent_id, "CloseObject", objectId, forceAction)
+        obj, message = self._openable(agent_id, "CloseObject", objectId, forceAction, x, y)
         if obj is None:
             return False, message
         self._set_open(obj.object_id, False)
