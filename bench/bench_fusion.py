@@ -29,6 +29,7 @@ from threadpoolctl import threadpool_limits
 
 from keqa.db import connect
 from keqa.env import make_controller
+from keqa import agent
 from keqa.memory import scan as scanning, store
 from keqa.perception import make_perception
 from keqa.perception.fusion import DEFAULT_FREE_LATTICE, DEFAULT_FREE_STRIDE, Pose, frame_voxels
@@ -47,22 +48,21 @@ def _backend_cpu(conn) -> float | None:
 
 def fuse_frames(conn, room: str, frames: int, voxel: float) -> dict:
     controller = make_controller(scene=room, width=scanning.WIDTH, height=scanning.HEIGHT, fieldOfView=scanning.FOV)
-    shots = scanning.plan(controller)[:frames]
-    events, is_open = [], None
-    for shot in shots:                          # rendered first: only fusion is timed
-        events.append(scanning._shoot(controller, shot, is_open))
-        is_open = shot.open
+    steps = agent.FullScanPolicy().look_around(agent.reachable_grid(controller))[:frames]
+    taken = list(agent.take(controller, steps))          # rendered first: only fusion is timed
+    events, moves = [e for e, _ in taken], [m for _, m in taken]
     controller.stop()
     sense = make_perception("gt")
+    conn.commit()
     run = store.create_run(conn, room, {"kind": "bench", "voxel": voxel})
     numpy_ms, db_ms, rows = [], [], []
     cpu = {"client": 0.0, "backend": 0.0}
     b_start = _backend_cpu(conn)
     try:
-        for step, (shot, event) in enumerate(zip(shots, events)):
+        for step, (moved, event) in enumerate(zip(moves, events)):
             t0, c0 = time.perf_counter(), time.process_time()
             fv = frame_voxels(event, sense.perceive(event), voxel, DEFAULT_FREE_STRIDE, DEFAULT_FREE_LATTICE,
-                              moved=shot.moved)
+                              moved=moved)
             t1 = time.perf_counter()
             store.write_frame(conn, run, step, Pose.of(event), fv)
             t2 = time.perf_counter()

@@ -38,6 +38,8 @@ from scipy.optimize import linear_sum_assignment
 
 from keqa.errors import BadInput, KeqaError
 from keqa.memory import objects, store
+from keqa import agent
+from keqa.answer import same
 from keqa.memory import scan as scanning
 from keqa.synth import executor
 
@@ -90,33 +92,17 @@ def match(perceived: dict, truth: dict) -> dict[str, str]:
     return pairs
 
 
-def _same(a, b) -> bool:
-    if isinstance(a, list) and isinstance(b, list):
-        key = lambda x: repr(sorted(x.items()) if isinstance(x, dict) else x)  # noqa: E731
-        return sorted(a, key=key) == sorted(b, key=key)
-    return a == b
-
-
-def visible_objects(run: store.Run) -> set[str]:
-    """Objects with at least VISIBLE_PIXELS pixels in some frame of the run's scan plan."""
-    from keqa.env import make_controller
-
-    st = run.settings
-    controller = make_controller(scene=run.room_id, width=st["width"], height=st["height"], fieldOfView=st["fov"])
-    try:
-        seen, is_open = set(), None
-        for shot in scanning.plan(controller, st["spacing"]):
-            event = scanning._shoot(controller, shot, is_open)
-            is_open = shot.open
-            seen |= {oid for oid, mask in event.instance_masks.items() if mask.sum() >= VISIBLE_PIXELS}
-        return seen
-    finally:
-        controller.stop()
+def visible_objects(conn, run: store.Run) -> set[str]:
+    """Objects with at least VISIBLE_PIXELS pixels in some frame of the run (its steps taken again)."""
+    seen = set()
+    for event in agent.replay(conn, run):
+        seen |= {oid for oid, mask in event.instance_masks.items() if mask.sum() >= VISIBLE_PIXELS}
+    return seen
 
 
 def room_report(conn, run: store.Run) -> dict:
     room = run.room_id
-    visible = visible_objects(run)
+    visible = visible_objects(conn, run)
     truth = _objects(conn, "keqa.scene_objects", (room,))
     perceived = _objects(conn, "keqa.perceived_objects", (room, run.run_id))
     pairs = match(perceived, truth)
@@ -134,7 +120,7 @@ def room_report(conn, run: store.Run) -> dict:
             got = executor.run_answer(conn, sql, room, graph="memory", run=run.run_id)
         except KeqaError:
             got = None
-        answers.append((subset, qid, qtype, _same(got, answer)))
+        answers.append((subset, qid, qtype, same(got, answer)))
     matched_truth = set(pairs.values())
     gt_visible_rel = {(s, r, o) for s, r, o in gt_rel if s in visible and o in visible}
     right_visible = sum((pairs.get(s), r, pairs.get(o)) in gt_visible_rel for s, r, o in p_rel)

@@ -1,5 +1,9 @@
 """Runs and their voxels in PostgreSQL (migrations 0003, 0009 and 0011).
 
+Transactions: create_run, write_frame, set_status and fold each own one, and refuse a connection
+with a transaction open (the caller commits or rolls back first); get_run leaves the connection as
+it found it.
+
 One frame is one transaction: its row in keqa.memory_steps (the run's progress) and its row in
 keqa.memory_frames, which holds the frame's observations (aggregated in numpy first, so every key
 occurs once) as arrays, sent as binary PostgreSQL arrays straight from numpy's buffers. That is a
@@ -30,13 +34,10 @@ import psycopg
 from psycopg.adapt import Dumper
 from psycopg.pq import Format
 
-from keqa.errors import BadInput
+from keqa.errors import BadInput, KeqaError
 from keqa.perception import categories
 from keqa.perception.fusion import FrameVoxels, Pose
 
-# A voxel is occupied when at least this share of its observations hit a surface in it: free-space
-# observations carve away what is no longer there (a door that was open when seen).
-OCCUPANCY = 0.2
 # Pending frames are folded into the voxel tables at every FOLD_EVERY-th step (a viewpoint's
 # look-around is 12 frames), and when the run is done.
 FOLD_EVERY = 12
@@ -55,13 +56,22 @@ class Run:
         return float(self.settings["voxel"])
 
 
+def _own_transaction(conn, what: str) -> None:
+    """Writers here own their transaction: a caller with one open ends it first (commit or roll back),
+    so that nothing of the caller's is committed by accident."""
+    if conn.info.transaction_status != psycopg.pq.TransactionStatus.IDLE:
+        raise KeqaError(f"{what} runs in a transaction of its own, and the connection has one open",
+                        hint="commit or roll back first")
+
+
 def create_run(conn, room: str, settings: dict, agents: int = 1) -> Run:
-    if conn.execute("SELECT 1 FROM keqa.scene_rooms WHERE room_id = %s", (room,)).fetchone() is None:
-        raise BadInput(f"no room {room!r} in the database", hint="keqa scenes load, or see keqa scenes stats")
-    run_id = conn.execute(
-        "INSERT INTO keqa.memory_runs (room_id, agents, settings) VALUES (%s, %s, %s) RETURNING run_id",
-        (room, agents, json.dumps(settings))).fetchone()[0]
-    conn.commit()
+    _own_transaction(conn, "create_run")
+    with conn.transaction():
+        if conn.execute("SELECT 1 FROM keqa.scene_rooms WHERE room_id = %s", (room,)).fetchone() is None:
+            raise BadInput(f"no room {room!r} in the database", hint="keqa scenes load, or see keqa scenes stats")
+        run_id = conn.execute(
+            "INSERT INTO keqa.memory_runs (room_id, agents, settings) VALUES (%s, %s, %s) RETURNING run_id",
+            (room, agents, json.dumps(settings))).fetchone()[0]
     return Run(run_id, room, settings, "running", 0)
 
 
@@ -70,10 +80,11 @@ def get_run(conn, run_id: int | str) -> Run:
         run_id = int(run_id)
     except (TypeError, ValueError):
         raise BadInput(f"a run id is a number, not {run_id!r}") from None
-    row = conn.execute(
-        """SELECT r.room_id, r.settings, r.status,
-                  (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
-             FROM keqa.memory_runs r WHERE r.run_id = %s""", (run_id,)).fetchone()
+    with conn.transaction():     # a read: leaves the connection as it found it
+        row = conn.execute(
+            """SELECT r.room_id, r.settings, r.status,
+                      (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
+                 FROM keqa.memory_runs r WHERE r.run_id = %s""", (run_id,)).fetchone()
     if row is None:
         raise BadInput(f"no memory run {run_id}", hint="keqa memory list shows the runs")
     return Run(run_id, row[0], row[1], row[2], int(row[3]))
@@ -81,11 +92,12 @@ def get_run(conn, run_id: int | str) -> Run:
 
 def set_status(conn, run: Run, status: str) -> None:
     """Mark the run; a run marked done has its pending frames folded, in the same transaction."""
-    if status == "done":
-        _fold(conn, run)
-    conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
-                 (status, run.room_id, run.run_id))
-    conn.commit()
+    _own_transaction(conn, "set_status")
+    with conn.transaction():
+        if status == "done":
+            _fold(conn, run)
+        conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
+                     (status, run.room_id, run.run_id))
     run.status = status
 
 
@@ -182,7 +194,7 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
     names = categories()
     used, category = np.unique(fv.label_category, return_inverse=True)   # the frame's own categories
     conn.adapters.register_dumper(_Array, _ArrayDumper)
-    conn.commit()   # end what the connection had open, so the block below is a transaction, not a savepoint
+    _own_transaction(conn, "write_frame")
     with conn.transaction():
         # A frame is consistent without waiting for its WAL to reach disk: a server crash may lose
         # the last frames, never half of one (and their step rows go with them).
@@ -221,7 +233,7 @@ def _fold(conn, run: Run) -> None:
 def fold(conn, run: Run) -> None:
     """Fold the run's pending frames into the voxel tables now, in one transaction. Readers need
     not (the *_fused views add the pending frames in); a finished run is folded by set_status."""
-    conn.commit()
+    _own_transaction(conn, "fold")
     with conn.transaction():
         _fold(conn, run)
 
@@ -239,8 +251,8 @@ def counts(conn, run: Run) -> dict:
     key = (run.room_id, run.run_id)
     one = lambda sql: conn.execute(sql + " WHERE room_id = %s AND run_id = %s", key).fetchone()  # noqa: E731
     seen, occupied = conn.execute(
-        "SELECT count(*), count(*) FILTER (WHERE occupied > 0 AND occupied >= %s * seen) FROM keqa.memory_voxels_fused "
-        "WHERE room_id = %s AND run_id = %s", (OCCUPANCY, *key)).fetchone()
+        "SELECT count(*), count(*) FILTER (WHERE keqa.voxel_is_occupied(seen, occupied)) FROM keqa.memory_voxels_fused "
+        "WHERE room_id = %s AND run_id = %s", key).fetchone()
     relations = dict(conn.execute(
         "SELECT relation, count(*) FROM keqa.perceived_relations WHERE room_id = %s AND run_id = %s "
         "GROUP BY 1 ORDER BY 1", key).fetchall())
