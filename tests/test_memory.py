@@ -226,6 +226,7 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
         # Three frames fused at 0011, none folded: one sees voxel (0, -3, 4) again and a new one.
         monkeypatch.setattr(store, "FOLD_EVERY", 100)
         run = store.get_run(conn, run_id)
+        conn.commit()      # the writers own their transactions
         apple = categories().index("Apple")
         for step in range(3):
             key = pack(np.array([[0, -3, 4], [5, 6, -7]]))
@@ -239,7 +240,8 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
         assert ("FloorPlan1_v0", run_id, 0, -3, 4, 6, 5) in fused["voxels"]
         assert ("FloorPlan1_v0", run_id, 5, 6, -7, 3, 1) in fused["voxels"]
         assert pytest.approx(fused["labels"][1][6:]) == (3.5, 5, 0.0, -0.15, 0.2, 0.04, -0.11, 0.24, 1)
-        assert store.counts(conn, run)["voxels_seen"] == 4
+        assert conn.execute("SELECT count(*) FROM keqa.memory_voxels_fused WHERE run_id = %s",
+                            (run_id,)).fetchone()[0] == 4      # (store.counts needs the latest step)
         conn.commit()
     assert migrate.rollback(url, to="0010_memory_seams") == ["0011_memory_frames"]
     with psycopg.connect(url) as conn:
