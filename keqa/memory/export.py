@@ -8,22 +8,22 @@ from pathlib import Path
 import numpy as np
 
 from keqa.errors import BadInput
-from keqa.memory.store import OCCUPANCY, Run, path
+from keqa.memory.store import Run, path
 
 PIXELS_PER_METRE = 100
 
 # Each occupied voxel once, with the category of its highest score (or none).
 _OCCUPIED = """
     SELECT DISTINCT ON (v.i, v.j, v.k) v.i, v.j, v.k, l.category
-      FROM keqa.memory_voxels_fused v
+      FROM keqa.memory_voxels_occupied v
       LEFT JOIN keqa.memory_voxel_labels_fused l USING (room_id, run_id, i, j, k)
-     WHERE v.room_id = %s AND v.run_id = %s AND v.occupied > 0 AND v.occupied >= %s * v.seen
+     WHERE v.room_id = %s AND v.run_id = %s
      ORDER BY v.i, v.j, v.k, l.score DESC NULLS LAST, l.category"""
 UNLABELLED = (225, 225, 225)
 
 
 def occupied_voxels(conn, run: Run) -> tuple[np.ndarray, list[str | None]]:
-    rows = conn.execute(_OCCUPIED, (run.room_id, run.run_id, OCCUPANCY)).fetchall()
+    rows = conn.execute(_OCCUPIED, (run.room_id, run.run_id)).fetchall()
     keys = np.array([r[:3] for r in rows], dtype=np.int64).reshape(-1, 3)
     return keys, [r[3] for r in rows]
 

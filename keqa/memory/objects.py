@@ -1,6 +1,6 @@
 """Perceived objects from a run's voxels, and their relations.
 
-A voxel is occupied when at least ``store.OCCUPANCY`` of its observations hit a surface in it. It
+A voxel is occupied by the rule of keqa.voxel_is_occupied (the view keqa.memory_voxels_occupied). It
 belongs to every category that has at least ``MIN_SHARE`` of its accumulated score (a 5 cm voxel
 often holds two objects: a phone and the table it lies on, a knob and the stove's front), unless
 more than ``SEAM_SHARE`` of that category's observations in it lay on a seam between two
@@ -38,7 +38,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from keqa.memory import segments
-from keqa.memory.store import OCCUPANCY, Run
+from keqa.memory.store import Run
 from keqa.scenes import relations
 
 MIN_SHARE = 0.1
@@ -59,8 +59,8 @@ _LABELLED = """
            coalesce(l.x0, l.i * %(v)s), coalesce(l.y0, l.j * %(v)s), coalesce(l.z0, l.k * %(v)s),
            coalesce(l.x1, (l.i + 1) * %(v)s), coalesce(l.y1, (l.j + 1) * %(v)s), coalesce(l.z1, (l.k + 1) * %(v)s)
       FROM keqa.memory_voxel_labels_fused l
-      JOIN keqa.memory_voxels_fused v USING (room_id, run_id, i, j, k)
-     WHERE l.room_id = %(room)s AND l.run_id = %(run)s AND v.occupied > 0 AND v.occupied >= %(occ)s * v.seen
+      JOIN keqa.memory_voxels_occupied v USING (room_id, run_id, i, j, k)
+     WHERE l.room_id = %(room)s AND l.run_id = %(run)s
     ) s WHERE share >= %(share)s AND NOT seam ORDER BY i, j, k, category"""
 
 
@@ -106,13 +106,13 @@ def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, 
     return objects
 
 
-def build(conn, run: Run, occupancy: float = OCCUPANCY, min_voxels: int | None = None, link: int = LINK,
+def build(conn, run: Run, min_voxels: int | None = None, link: int = LINK,
           min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE, min_score: float = MIN_SCORE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
     # Fresh statistics first: the run's rows all came since autovacuum last looked, and a plan made
     # on stale ones joined labels to voxels by nested loops over millions of rows.
     conn.execute("ANALYZE keqa.memory_voxels, keqa.memory_voxel_labels")
-    rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel, "occ": occupancy,
+    rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel,
                                     "share": min_share, "seam": seam_share}).fetchall()
     objects = [o for o in cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
                if o["score"] >= min_score]
