@@ -16,19 +16,30 @@ console = Console()
 def ask(
     question: str = typer.Argument(..., help='The question, e.g. "How many objects used to cut food are there?"'),
     scene: str = typer.Option(..., "--scene", help="The room, e.g. FloorPlan28_v3."),
-    graph: str = typer.Option("gt", "--graph", help="gt: the room's ground-truth scene graph (the exploring "
-                              "agent's memory comes with a later release)."),
+    graph: str = typer.Option("gt", "--graph", help="gt: the room's ground-truth scene graph; memory: what run "
+                              "--run perceived (with --explore: the run the exploring agent makes)."),
     show_sql: bool = typer.Option(False, "--show-sql", help="Print the answer and plan programs too."),
     beam: int = typer.Option(None, "--beam", min=1, max=16, help="Beam width of the grammar-guided search "
                              "(1: greedy; default: keqa's)."),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON: question, scene, answer, answer_sql, plan_sql, graph."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON: question, scene, answer, answer_sql, plan_sql, graph "
+                                 "(with --explore also run, stop_reason, frames, moves, path_m, wall_s)."),
+    explore: bool = typer.Option(False, "--explore", help="Explore the room first (a new memory run), then answer "
+                                 "on what the agent perceived."),
+    policy: str = typer.Option("mcts", "--policy", help="With --explore: mcts, greedy, frontier or full (the full scan)."),
+    perception: str = typer.Option("gt", "--perception", help="With --explore: gt, noisy or learned."),
+    run: int = typer.Option(None, "--run", help="With --graph memory: the memory run to answer on."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="With --explore: at most this many frames."),
+    seed: int = typer.Option(0, "--seed", help="With --explore: the planner's seed (the same seed, the same episode)."),
 ) -> None:
     """Answer a question in a room: the model writes the programs, PostgreSQL runs them."""
+    if explore or graph == "memory":
+        return _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, policy, perception, run,
+                              max_steps, seed)
     from keqa.synth import executor
     from keqa.synth.synthesizer import BEAM, Synthesizer, check_words
 
     if graph != "gt":
-        raise BadInput(f"unknown graph {graph!r}", hint="only the ground-truth graph, gt, for now")
+        raise BadInput(f"unknown graph {graph!r}", hint="the graph is gt or memory")
     programs = Synthesizer.load("pointer", beam=beam or BEAM).one(question)
     with connect() as conn:
         check_words(conn, programs.answer_sql)
@@ -55,3 +66,48 @@ def answer_text(conn, answer) -> str:
 
     labels = dict(conn.execute("SELECT category, label FROM keqa.object_categories"))
     return Renderer(load_grammar(), labels).list_text([(a["category"], a["count"]) for a in answer])
+
+
+def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, policy, perception, run, max_steps,
+                   seed) -> None:
+    """--explore (a new run, then the answer on it) or --graph memory --run RUN (the answer on that run)."""
+    from keqa import answer as answering
+    from keqa.db import migrate
+    from keqa.perception import MODES
+
+    if explore and run is not None:
+        raise BadInput("--explore makes a new run; --run answers on an existing one: give one of them")
+    if not explore and run is None:
+        raise BadInput("--graph memory needs --run RUN (or --explore to make one)")
+    if graph not in ("gt", "memory"):
+        raise BadInput(f"unknown graph {graph!r}", hint="the graph is gt or memory")
+    if policy not in answering.POLICY_NAMES:
+        raise BadInput(f"unknown policy {policy!r}", hint="policies: " + ", ".join(answering.POLICY_NAMES))
+    if perception not in MODES:
+        raise BadInput(f"unknown perception {perception!r}", hint="perception modes: " + ", ".join(MODES))
+    migrate.migrate()
+    with connect() as conn:
+        programs = answering.programs_for(conn, question, beam)
+        if explore:
+            out = answering.explore_and_answer(conn, scene, question, programs, policy=policy, perception=perception,
+                                               max_steps=max_steps, seed=seed)
+            if out["error"]:
+                raise BadInput(out["error"])
+            result = out["answer"]
+        else:
+            result = answering.answer_on(conn, programs.answer_sql, scene, "memory", run)
+            out = {"run": run}
+        text = answer_text(conn, result)
+    if as_json:
+        fields = {k: out[k] for k in ("run", "stop_reason", "frames", "moves", "path_m", "wall_s", "episode") if k in out}
+        print(json.dumps({"question": question, "scene": scene, "answer": result, "answer_sql": programs.answer_sql,
+                          "plan_sql": programs.plan_sql, "graph": "memory", **fields}))
+        return
+    console.print(text, highlight=False)
+    if explore:
+        console.print(f"[dim]explored with {policy}: path {out['path_m']:.2f} m ({out['moves']} grid moves), "
+                      f"{out['frames']} frames, stopped: {out['stop_reason']}; run {out['run']}, "
+                      f"{out['wall_s']:.1f} s[/dim]", highlight=False)
+    if show_sql:
+        console.print(f"[dim]answer SQL:[/dim] {programs.answer_sql}", highlight=False, soft_wrap=True)
+        console.print(f"[dim]plan SQL:[/dim] {programs.plan_sql}", highlight=False, soft_wrap=True)

@@ -131,6 +131,53 @@ def memory(
 
 
 @app.command()
+def explore(
+    name: str = typer.Option("explore", "--name", help="The evaluation's name: its episodes are recorded under it, "
+                             "and a second run resumes or re-scores it."),
+    policy: list[str] = typer.Option(None, "--policy", help="Policies to compare (repeat): mcts, greedy, frontier, "
+                                     "full. Default: all four."),
+    rooms: int = typer.Option(20, "--rooms", min=1, help="Test rooms (stratified by room type)."),
+    subset: list[str] = typer.Option(None, "--subset", help="keqa and/or extension (default both)."),
+    perception: str = typer.Option("gt", "--perception", help="gt, noisy or learned."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of an episode."),
+    seed: int = typer.Option(0, "--seed", help="The planners' seed."),
+    score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """The exploring agent against the full scan on test rooms: episodes recorded, then scored."""
+    from keqa.db import migrate
+    from keqa.eval import explore as evaluation
+
+    policies = policy or ["mcts", "greedy", "frontier", "full"]
+
+    def progress(done, total, q, p, out):
+        if not as_json:
+            console.print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {out['answer']} ({out['stop_reason']}, "
+                          f"{out['path_m']:.2f} m, {out['frames']} frames, {out['wall_s']:.1f} s)", highlight=False)
+
+    migrate.migrate()
+    with connect() as conn:
+        if not score_only:
+            evaluation.run(conn, name, policies, rooms, tuple(subset or ("keqa", "extension")), perception,
+                           max_steps, seed, progress)
+        report = evaluation.score(conn, name)
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    table = Table(title=f"{name}: first question per test room and subset (answers %, path m)")
+    for col in ("policy", "rooms", "questions", *QUESTION_TYPES, "all", "path m", "frames", "stop reasons", "episode s (median)",
+                "decision s (median)"):
+        table.add_column(col)
+    for p, r in report["policies"].items():
+        table.add_row(p, str(r["rooms"]), str(r["episodes"]), *[f"{r['by_type'].get(t, float('nan')):.1f}" for t in QUESTION_TYPES], f"{r['accuracy']:.1f}",
+                      f"{r['path_m']:.1f}", f"{r['frames']:.0f}",
+                      ", ".join(f"{k} {v}" for k, v in r["stop_reasons"].items()),
+                      f"{r['episode_wall_s_median']:.1f}",
+                      "-" if r["decision_s_median"] is None else f"{r['decision_s_median']:.2f}")
+    console.print(table)
+
+
+@app.command()
 def segmentation(
     rooms: int = typer.Option(40, "--rooms", min=1, help="Test rooms to render frames from (8 views each)."),
     seed: int = typer.Option(0, "--seed", help="Seeds the rooms, poses and lighting."),

@@ -123,3 +123,14 @@ def topdown(run: str = typer.Argument(..., help="A run id."),
     with connect() as conn:
         w, h = exporting.export_topdown(conn, store.get_run(conn, run), png)
     console.print(f"wrote {w}x{h} image to {png}")
+
+
+@app.command()
+def episode(episode_id: int = typer.Argument(..., help="An episode id (keqa ask --explore --json says it)."),
+            png: Path = typer.Option(..., "--png", help="Write the image here.")) -> None:
+    """A top-down image of one episode: memory, the question's regions, the cells seen, the path walked."""
+    from keqa.planner.topdown import draw_episode
+
+    with connect() as conn:
+        w, h = draw_episode(conn, episode_id, png)
+    console.print(f"wrote {w}x{h} image to {png}")

@@ -18,6 +18,7 @@ from collections import Counter, defaultdict
 
 from tqdm import tqdm
 
+from keqa.answer import same
 from keqa.dataset.trees import QUESTION_TYPES
 from keqa.errors import BadInput, KeqaError
 from keqa.synth import executor
@@ -74,10 +75,10 @@ def evaluate(conn, subset: str, split: str = "test", progress: bool = True) -> d
             ok_exact.append(p.answer_sql == e.answer_sql)
             ran, value = _answer(conn, p.answer_sql, e.room)
             ok_run.append(ran)
-            ok_answer.append(ran and value == e.answer)
+            ok_answer.append(ran and same(value, e.answer))
             if kind == "pointer":
                 ran, value = _answer(conn, without_knowledge(p.answer_sql), e.room)
-                no_kg.append(ran and value == e.answer)
+                no_kg.append(ran and same(value, e.answer))
         exact[kind], runs[kind], right[kind] = ok_exact, ok_run, ok_answer
         if kind == "pointer":
             right["without_kg"] = no_kg
@@ -86,7 +87,7 @@ def evaluate(conn, subset: str, split: str = "test", progress: bool = True) -> d
     prior = {}
     for qtype, answers in _train_answers(conn, subset).items():
         prior[qtype] = json.loads(answers.most_common(1)[0][0])
-    right["priori"] = [prior.get(e.qtype) == e.answer for e in examples]
+    right["priori"] = [same(prior.get(e.qtype), e.answer) for e in examples]
 
     # Blindfold: the answer's words from the question's
     blind = Synthesizer.load("blindfold").checkpoint
@@ -133,7 +134,7 @@ def paraphrases(conn, path, beam: int | None = None) -> dict:
         ok = False
         if not isinstance(p, BadInput):
             ran, value = _answer(conn, p.answer_sql, r["room"])
-            ok = ran and value == r["answer"]
+            ok = ran and same(value, r["answer"])
         by_type[r["type"]].append(ok)
         if not ok:
             misses.append({"paraphrase": r["paraphrase"], "canonical": r["canonical"],

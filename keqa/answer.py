@@ -1,0 +1,131 @@
+"""One way to answer a question, for every caller (keqa ask, keqa eval, the demo): the programs (written
+by the model, or given), the plan program's triplets, an exploring episode where asked for, the answer
+program run on the graph, and one rule to compare answers.
+
+An episode is recorded in keqa.episodes as it finishes (migration 0015): question, programs, policy,
+settings, answer, stop reason, frames, path, wall time. Evaluations score those rows (record, then
+score), so a stopped evaluation resumes and a finished one re-scores without rerunning.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+from keqa.errors import BadInput, KeqaError
+
+POLICY_NAMES = ("mcts", "greedy", "frontier", "full")
+
+
+def same(a, b) -> bool:
+    """Whether two answers agree: yes/no and numbers as they are; a list of (category, count) in any
+    order (the dataset's Enumerating answers are sets)."""
+    if isinstance(a, list) and isinstance(b, list):
+        key = lambda x: json.dumps(x, sort_keys=True)  # noqa: E731
+        return sorted(a, key=key) == sorted(b, key=key)
+    if isinstance(a, bool) or isinstance(b, bool):
+        return type(a) is type(b) and a == b
+    return a == b
+
+
+@dataclass
+class Programs:
+    answer_sql: str
+    plan_sql: str | None
+
+
+def programs_for(conn, question: str, beam: int | None = None) -> Programs:
+    from keqa.synth.synthesizer import BEAM, Synthesizer, check_words
+
+    p = Synthesizer.load("pointer", beam=beam or BEAM).one(question)
+    check_words(conn, p.answer_sql)
+    return Programs(p.answer_sql, p.plan_sql)
+
+
+def plan_triplets(conn, plan_sql: str, room: str) -> list[dict]:
+    """The plan program's (object, relation, object) rows, run by the safe executor."""
+    from keqa.synth import executor
+
+    rows = executor.run_plan(conn, plan_sql, room)
+    conn.commit()
+    return rows
+
+
+def answer_on(conn, answer_sql: str, room: str, graph: str = "gt", run: int | None = None):
+    from keqa.synth import executor
+
+    return executor.run_answer(conn, answer_sql, room, graph, run)
+
+
+def make_policy(name: str, triplets: list[dict]):
+    from keqa import agent
+
+    if name == "full":
+        return agent.FullScanPolicy()
+    from keqa.planner.policies import POLICIES
+
+    if name not in POLICIES:
+        raise BadInput(f"unknown policy {name!r}", hint="policies: " + ", ".join(POLICY_NAMES))
+    return POLICIES[name](triplets)
+
+
+def explore_and_answer(conn, room: str, question: str, programs: Programs, policy: str = "mcts",
+                       perception: str = "gt", max_steps: int | None = None, seed: int = 0,
+                       evaluation: str | None = None, question_id: str | None = None,
+                       perception_flags: dict | None = None, reuse_scan: bool = False) -> dict:
+    """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
+    ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception stands in
+    (its wall time is then not measured: 0)."""
+    from keqa import agent
+
+    if policy not in POLICY_NAMES:
+        raise BadInput(f"unknown policy {policy!r}", hint="policies: " + ", ".join(POLICY_NAMES))
+    if programs.plan_sql is None and policy != "full":
+        raise BadInput("the planners need the question's plan program")
+    started = time.perf_counter()
+    triplets = plan_triplets(conn, programs.plan_sql, room) if policy != "full" else []
+    reused = _finished_scan(conn, room, perception, perception_flags) if policy == "full" and reuse_scan else None
+    if reused is not None:
+        # the full scan does not depend on the question: a finished one of the room is the same episode
+        moves = agent.walked(conn, reused)
+        episode = agent.Episode(reused, "scanned", reused.steps, moves, moves * agent.GRID, 0.0, [], {})
+    else:
+        episode = agent.explore(conn, room, make_policy(policy, triplets), perception=perception,
+                                max_steps=max_steps, seed=seed, perception_flags=perception_flags)
+    error, answer = None, None
+    try:
+        answer = answer_on(conn, programs.answer_sql, room, "memory", episode.run.run_id)
+    except KeqaError as err:
+        error = str(err)
+    conn.rollback()
+    wall = time.perf_counter() - started
+    settings = {"perception": perception, "flags": perception_flags or {}, "seed": seed, "max_steps": max_steps,
+                "voxel": episode.run.voxel, "policy": episode.run.settings.get("policy_settings", {}),
+                "triplets": len(triplets), "reused_run": reused is not None}
+    with conn.transaction():
+        episode_id = conn.execute(
+            """INSERT INTO keqa.episodes (evaluation, room_id, run_id, question_id, question, answer_sql, plan_sql,
+                   policy, settings, answer, error, stop_reason, frames, moves, path_m, wall_s, decisions)
+               VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s) RETURNING episode_id""",
+            (evaluation, room, episode.run.run_id, question_id, question, programs.answer_sql, programs.plan_sql,
+             policy, json.dumps(settings), None if answer is None else json.dumps(answer), error,
+             episode.stop_reason, episode.frames, episode.moves, episode.path_m, wall, episode.decisions)
+        ).fetchone()[0]
+    return {"episode": episode_id, "run": episode.run.run_id, "answer": answer, "error": error,
+            "stop_reason": episode.stop_reason, "frames": episode.frames, "moves": episode.moves,
+            "path_m": episode.path_m, "wall_s": round(wall, 2), "decision_s": episode.decisions,
+            "objects": episode.built.get("objects")}
+
+
+def _finished_scan(conn, room: str, perception: str, flags: dict | None):
+    from keqa.memory import store
+
+    row = conn.execute(
+        """SELECT r.run_id FROM keqa.memory_runs r WHERE r.room_id = %s AND r.status = 'done'
+              AND r.settings->>'kind' = 'full_scan' AND r.settings->'perception'->>'mode' = %s
+              AND coalesce(r.settings->'perception'->'flags', '{}') = %s::jsonb
+              AND EXISTS (SELECT 1 FROM keqa.memory_plans p WHERE p.room_id = r.room_id AND p.run_id = r.run_id)
+            ORDER BY r.run_id DESC LIMIT 1""", (room, perception, json.dumps(flags or {}))).fetchone()
+    conn.commit()
+    return None if row is None else store.get_run(conn, row[0])

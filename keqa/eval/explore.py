@@ -1,0 +1,90 @@
+"""``keqa eval explore``: the exploring agent against the full scan, on test rooms (record, then score).
+
+Rooms: test rooms with questions, taken in an order stratified by room type (variant 0 of FloorPlans
+26, 226, 326, 426, 27, ..., then variant 1, ...: every 4 rooms take each room type once), the first
+``rooms``. Questions: the first question of each room in each subset asked (the paper's population),
+with the dataset's programs; the full scan, which does not depend on the question, is
+one finished scan of the room (reused: its path is recomputed from its steps, its wall time not measured), (the model writes the same ones: keqa eval synth), gt perception by default.
+
+Each policy explores each (room, question) into a new memory run and answers on it; the episode is a
+row of keqa.episodes under the evaluation's name as soon as it finishes. An episode already recorded
+under that name is not run again, so a stopped evaluation resumes, and a finished one re-scores
+without rerunning (``--score-only``). Scoring reads the rows: answer accuracy against the dataset's
+answer (keqa.answer.same) by question type, mean path length (metres) and frames, and the stop reasons.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter, defaultdict
+
+from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
+from keqa.errors import BadInput
+from keqa.eval.memory import test_rooms
+
+
+def questions(conn, rooms: list[str], subsets: list[str]) -> list[tuple]:
+    """(room, subset, question_id, question, answer_sql, plan_sql, qtype): the first question per room and subset."""
+    rows = conn.execute(
+        """SELECT DISTINCT ON (room_id, subset) room_id, subset, question_id, question, answer_sql, plan_sql, qtype
+             FROM keqa.dataset_questions WHERE room_id = ANY(%s) AND subset = ANY(%s)
+            ORDER BY room_id, subset, question_id""", (rooms, subsets)).fetchall()
+    conn.commit()
+    order = {r: n for n, r in enumerate(rooms)}
+    return sorted(rows, key=lambda r: (order[r[0]], r[1]))
+
+
+def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[str, ...] = ("keqa", "extension"),
+        perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None) -> None:
+    for p in policies:
+        if p not in POLICY_NAMES:
+            raise BadInput(f"unknown policy {p!r}", hint="policies: " + ", ".join(POLICY_NAMES))
+    chosen = test_rooms(conn, rooms)
+    qs = questions(conn, chosen, list(subsets))
+    todo = [(q, p) for p in policies for q in qs]       # a policy over every room, then the next
+    done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s", (name,)).fetchall())
+    conn.commit()
+    for n, (q, p) in enumerate(todo):
+        if (q[2], p) in done:
+            continue
+        out = explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
+                                 max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
+                                 reuse_scan=True)
+        if progress is not None:
+            progress(n + 1, len(todo), q, p, out)
+
+
+def score(conn, name: str) -> dict:
+    rows = conn.execute(
+        """SELECT e.policy, q.subset, q.qtype, e.answer, q.answer, e.path_m, e.moves, e.frames, e.stop_reason,
+                  e.wall_s, e.decisions, e.room_id
+             FROM keqa.episodes e JOIN keqa.dataset_questions q USING (question_id)
+            WHERE e.evaluation = %s ORDER BY e.episode_id""", (name,)).fetchall()
+    conn.commit()
+    if not rows:
+        raise BadInput(f"no episodes recorded under {name!r}", hint="keqa eval explore --name NAME runs them")
+    by = defaultdict(list)
+    for r in rows:
+        by[r[0]].append(r)
+    # each policy on the (room, subset) pairs the full scan has too, where it was run: the rows compare
+    reference = {(r[11], r[1]) for r in by.get("full", [])}
+    out = {"evaluation": name, "policies": {}}
+    for policy, v in by.items():
+        v = [r for r in v if not reference or (r[11], r[1]) in reference]
+        if not v:
+            continue
+        right = [same(r[3], r[4]) for r in v]
+        per_type = defaultdict(list)
+        for r, ok in zip(v, right):
+            per_type[r[2]].append(ok)
+        decisions = [d for r in v for d in (r[10] or [])[1:]]    # the first decision is the look-around
+        out["policies"][policy] = {
+            "episodes": len(v), "rooms": len({r[11] for r in v}), "accuracy": 100.0 * sum(right) / len(v),
+            "by_type": {t: 100.0 * sum(x) / len(x) for t, x in sorted(per_type.items())},
+            "by_subset": {s: 100.0 * sum(ok for r, ok in zip(v, right) if r[1] == s) / max(1, sum(r[1] == s for r in v))
+                          for s in sorted({r[1] for r in v})},
+            "path_m": statistics.fmean(r[5] for r in v), "moves": statistics.fmean(r[6] for r in v),
+            "frames": statistics.fmean(r[7] for r in v), "stop_reasons": dict(Counter(r[8] for r in v)),
+            "episode_wall_s_median": statistics.median(r[9] for r in v),
+            "decision_s_median": statistics.median(decisions) if decisions else None}
+    return out

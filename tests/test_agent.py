@@ -1,0 +1,187 @@
+"""The exploring agent: the episode loop, its guard against ground truth, the planners, `keqa ask --explore`.
+Real rooms, the real simulator, real PostgreSQL; episodes kept to a few dozen frames."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import psycopg
+import pytest
+
+from conftest import KEQA, load_rooms
+
+BEDROOM = "FloorPlan301_v0"     # a training bedroom: a bed in view from the start
+BATHROOM = "FloorPlan401_v0"
+TEST_ROOM = "FloorPlan426_v0"   # a test bathroom: small, quick to explore
+
+
+@pytest.fixture(scope="module")
+def url(db_url):
+    load_rooms(db_url, [301, 401, 426], 1)
+    return db_url
+
+
+# ---- no ground truth in a policy's decisions ---------------------------------------------------
+
+class _Cheat:
+    """A policy that looks around once, then reads what no agent has."""
+
+    name = "cheat"
+    wants_objects = False
+
+    def __init__(self, how: str):
+        self.how = how
+
+    def settings(self):
+        return {}
+
+    def next(self, ctx):
+        from keqa.agent import Look
+
+        if ctx.decision == 0:
+            x, z = map(float, ctx.grid.xz[ctx.here])
+            return [Look(x, z, 0.0, 30.0)]
+        if self.how == "metadata":
+            ctx.last.metadata["objects"]
+        elif self.how == "masks":
+            ctx.last.instance_masks
+        elif self.how == "scene_objects":
+            ctx.conn.execute("SELECT object_id FROM keqa.scene_objects LIMIT 1").fetchall()
+        elif self.how == "scene_relations":
+            ctx.conn.execute("SELECT count(*) FROM keqa.scene_relations").fetchall()
+        elif self.how == "scene_graph":
+            ctx.conn.execute("SET keqa.room = 'FloorPlan401_v0'")
+            ctx.conn.execute("SELECT keqa.objects_all()").fetchall()
+        return [Look(*map(float, ctx.grid.xz[ctx.here]), 90.0, 30.0)]
+
+
+@pytest.mark.parametrize("how", ["metadata", "masks", "scene_objects", "scene_relations", "scene_graph"])
+def test_a_policy_that_reads_ground_truth_fails(url, how):
+    from keqa.agent import GroundTruthRead, explore
+
+    with psycopg.connect(url) as conn:
+        with pytest.raises(GroundTruthRead):
+            explore(conn, BATHROOM, _Cheat(how), max_steps=5)
+
+
+def test_an_honest_policy_reads_its_memory_as_the_agent(url):
+    """What a policy may read it reads: its memory, the categories, the priors."""
+    from keqa.agent import Look, Stop, explore
+
+    class Honest(_Cheat):
+        def next(self, ctx):
+            if ctx.decision == 0:
+                return super().next(ctx)
+            assert ctx.conn.execute("SELECT current_user").fetchone()[0] == "keqa_agent"
+            ctx.conn.execute("SELECT count(*) FROM keqa.memory_voxels_occupied").fetchone()
+            ctx.conn.execute("SELECT count(*) FROM keqa.scene_priori_relations_joint").fetchone()
+            assert ctx.last.frame.shape[2] == 3 and ctx.last.metadata["lastActionSuccess"]
+            return Stop("enough")
+
+    with psycopg.connect(url) as conn:
+        episode = explore(conn, BATHROOM, Honest("none"), max_steps=5)
+        assert episode.stop_reason == "enough" and episode.frames == 1 and episode.run.status == "done"
+        assert isinstance(Look(0, 0, 0, 0), Look)
+
+
+# ---- regions ------------------------------------------------------------------------------------
+
+def test_objects_on_the_bed_never_send_the_agent_above_the_bed(url):
+    """"Pillows on a bed": once memory has the bed, the relevant cells are the layer on it and nothing
+    above that layer, and every view the planner then wants to take looks at those cells only."""
+    from keqa.agent import explore
+    from keqa.memory import store
+    from keqa.planner import regions
+    from keqa.planner.policies import MCTSPolicy
+
+    triplets = [{"object1_category": "Pillow", "relation": "on", "object2_category": "Bed"}]
+    policy = MCTSPolicy(triplets)
+    with psycopg.connect(url) as conn:
+        episode = explore(conn, BEDROOM, policy, max_steps=24, seed=0)
+        run = episode.run
+        beds = conn.execute("SELECT cube_ll_coord(box, 2), cube_ur_coord(box, 2), cube_ll_coord(box, 1), "
+                            "cube_ur_coord(box, 1), cube_ll_coord(box, 3), cube_ur_coord(box, 3) "
+                            "FROM keqa.perceived_objects WHERE run_id = %s AND category = 'Bed'", (run.run_id,)).fetchall()
+        assert beds, "the bed is in view of the first look-around"
+        r = regions.compute(conn, run.room_id, run.run_id, store.get_run(conn, run.run_id).voxel,
+                            regions.triplets_json(triplets), policy.bounds)
+        conn.rollback()
+    assert not r.unanchored and r.relevant.any()
+    centres = policy.bounds.lo + (np.argwhere(r.relevant) + 0.5) * regions.CELL
+    top = max(b[1] for b in beds)
+    # the layer on a bed: from its top up 0.25 m (and a cell that straddles its edge), over its footprint
+    assert centres[:, 1].max() <= top + 0.25 + regions.CELL
+    assert centres[:, 1].min() >= min(b[1] for b in beds) - regions.CELL
+    assert all(any(b[2] - 0.5 <= c[0] <= b[3] + 0.5 and b[4] - 0.5 <= c[2] <= b[5] + 0.5 for b in beds)
+               for c in centres)
+    # and it stopped because nothing relevant it could see was left unobserved, or at its budget
+    assert episode.stop_reason in ("covered", "budget")
+
+
+# ---- the same seed, the same episode ------------------------------------------------------------
+
+def _episode_rows(conn, run_id: int) -> dict:
+    return {"steps": conn.execute("SELECT step, x, z, yaw, horizon, voxels FROM keqa.memory_steps WHERE run_id = %s "
+                                  "ORDER BY step", (run_id,)).fetchall(),
+            "plan": conn.execute("SELECT seq, decision, step FROM keqa.memory_plans WHERE run_id = %s ORDER BY seq",
+                                 (run_id,)).fetchall(),
+            "objects": conn.execute("SELECT object_id, category, box::text FROM keqa.perceived_objects "
+                                    "WHERE run_id = %s ORDER BY 1", (run_id,)).fetchall()}
+
+
+def test_the_same_seed_gives_the_same_episode_row_for_row(url):
+    from keqa.agent import explore
+    from keqa.planner.policies import MCTSPolicy
+
+    triplets = [{"object1_category": "SoapBar", "relation": "on", "object2_category": "CounterTop"},
+                {"object1_category": "SoapBar", "relation": "near", "object2_category": "Sink"}]
+    rows = []
+    with psycopg.connect(url) as conn:
+        for _ in range(2):
+            episode = explore(conn, BATHROOM, MCTSPolicy(triplets), max_steps=30, seed=5)
+            rows.append(_episode_rows(conn, episode.run.run_id) | {"why": episode.stop_reason,
+                                                                  "path": episode.path_m})
+        conn.rollback()
+    assert rows[0] == rows[1]
+    assert len(rows[0]["steps"]) > 12 and rows[0]["path"] > 0       # it went somewhere after looking around
+
+
+# ---- keqa ask --explore -------------------------------------------------------------------------
+
+def test_ask_explore_on_a_test_room_answers_and_says_path_and_stop_reason(url):
+    question = "How many towels are there in the room?"
+    done = subprocess.run([*KEQA, "ask", question, "--scene", TEST_ROOM, "--explore", "--max-steps", "40", "--json"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = json.loads(done.stdout)
+    assert isinstance(out["answer"], int) and out["graph"] == "memory"
+    assert out["stop_reason"] in ("covered", "budget") and out["frames"] <= 40 and out["path_m"] >= 0
+    with psycopg.connect(url) as conn:
+        row = conn.execute("SELECT question, policy, stop_reason, frames, path_m, answer FROM keqa.episodes "
+                           "WHERE episode_id = %s", (out["episode"],)).fetchone()
+        assert row == (question, "mcts", out["stop_reason"], out["frames"], out["path_m"], out["answer"])
+        # the same run answers again without exploring
+        again = subprocess.run([*KEQA, "ask", question, "--scene", TEST_ROOM, "--graph", "memory",
+                                "--run", str(out["run"])], capture_output=True, text=True)
+        assert again.returncode == 0 and again.stdout.strip() == str(out["answer"]), again.stderr
+    human = subprocess.run([*KEQA, "ask", question, "--scene", TEST_ROOM, "--explore", "--policy", "greedy",
+                            "--max-steps", "14"], capture_output=True, text=True)
+    assert human.returncode == 0, human.stderr
+    assert "path" in human.stdout and "grid moves" in human.stdout and "stopped:" in human.stdout
+
+
+def test_ask_explore_bad_input_is_one_line(url):
+    for args in (["--explore", "--policy", "nope"], ["--graph", "memory"], ["--explore", "--run", "1"]):
+        done = subprocess.run([*KEQA, "ask", "How many towels are there?", "--scene", TEST_ROOM, *args],
+                              capture_output=True, text=True)
+        assert done.returncode == 2 and "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) <= 2
+
+
+def test_one_rule_compares_answers():
+    from keqa.answer import same
+
+    a = [{"category": "Apple", "count": 2}, {"category": "Mug", "count": 1}]
+    assert same(a, list(reversed(a))) and not same(a, a[:1])
+    assert same(True, True) and not same(1, True) and not same(0, False) and same(3, 3)
