@@ -185,3 +185,14 @@ def test_one_rule_compares_answers():
     a = [{"category": "Apple", "count": 2}, {"category": "Mug", "count": 1}]
     assert same(a, list(reversed(a))) and not same(a, a[:1])
     assert same(True, True) and not same(1, True) and not same(0, False) and same(3, 3)
+
+
+def test_fusion_packs_voxel_keys_as_the_database_defines_them(conn):
+    from keqa.perception.fusion import pack
+
+    rng = np.random.default_rng(0)
+    ijk = rng.integers(-2000, 2000, size=(50, 3))
+    sql = conn.execute("SELECT array_agg(keqa.voxel_key(i, j, k) ORDER BY n) FROM unnest(%s::int[], %s::int[], %s::int[]) "
+                       "WITH ORDINALITY AS t(i, j, k, n)", (ijk[:, 0].tolist(), ijk[:, 1].tolist(),
+                                                            ijk[:, 2].tolist())).fetchone()[0]
+    assert sql == pack(ijk).tolist()

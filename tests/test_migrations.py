@@ -115,6 +115,9 @@ def test_fresh_install_equals_upgrade_path(upgrade_url):
           JOIN pg_extension e ON e.oid = d.refobjid WHERE e.extname = 'keqa' ORDER BY 1, 2"""
     versions = extension.versions()
     assert versions[0] == "1.0" and versions[-1] == extension.default_version()
+    # migration 0016's view reads an extension function (the occupancy rule): off while the extension is
+    # dropped and made again here
+    migrate.rollback(upgrade_url, to="0015_exploring_agent")
     with psycopg.connect(upgrade_url, autocommit=True) as conn:
         upgraded = {}
         conn.execute("DROP EXTENSION keqa")
@@ -132,6 +135,7 @@ def test_fresh_install_equals_upgrade_path(upgrade_url):
         assert not has_function(conn, "keqa.point_in(cube, cube)")
         conn.execute("ALTER EXTENSION keqa UPDATE")
         assert extension_version(conn) == extension.default_version()
+    migrate.migrate(upgrade_url)
 
 
 def test_rollback_everything_then_nothing_left(upgrade_url):

@@ -63,7 +63,7 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
     legend_h = 104
     size = (np.ceil((hi - lo) * PX).astype(int) + 1)
     to_px = lambda x, z: ((x - lo[0]) * PX, (hi[1] - z) * PX)  # noqa: E731
-    image = np.full((size[1] + legend_h, size[0], 3), 255, dtype=np.uint8)
+    image = np.full((size[1], size[0], 3), 255, dtype=np.uint8)
     c = int(regions.CELL * PX)
     if r is not None:       # per column of cells: most of its relevant cells unobserved, some relevant, seen
         n_relevant = r.relevant.sum(axis=1)
@@ -116,10 +116,18 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
         draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(0, 120, 0) if opened else PATH)
     u, v = line[0]
     draw.rectangle([u - 4, v - 4, u + 4, v + 4], outline=PATH, width=2)
-    # legend
+    # legend, below the map
+    import textwrap
+
+    lines = textwrap.wrap(f"{room}, {policy}: {question}", width=max(20, size[0] // 6))
+    lines.append(f"{path_m:.2f} m walked, {frames} frames, stopped: {stop}")
+    canvas = Image.new("RGB", (size[0], size[1] + legend_h + 14 * (len(lines) - 2)), (255, 255, 255))
+    canvas.paste(img, (0, 0))
+    img, draw = canvas, ImageDraw.Draw(canvas)
     y = size[1] + 4
-    draw.text((4, y), f"{room}, {policy}: {question}"[:120], fill=(0, 0, 0))
-    draw.text((4, y + 14), f"{path_m:.2f} m walked, {frames} frames, stopped: {stop}", fill=(0, 0, 0))
+    for n, text in enumerate(lines):
+        draw.text((4, y + 14 * n), text, fill=(0, 0, 0))
+    y += 14 * (len(lines) - 2)
     items = [(SEEN, "cells memory observed"), (RELEVANT, "relevant, mostly unobserved"),
              (RELEVANT_SEEN, "relevant, mostly observed"), (REACHABLE, "reachable grid"), (PATH, "path walked, views"),
              ((0, 120, 0), "opened there"), ((0, 0, 0), "perceived boxes, labels")]
