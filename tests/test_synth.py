@@ -232,7 +232,8 @@ def test_ask_lists_what_the_room_has(db_url, room):
     (["How many apples are there?", "--scene", "FloorPlan999_v0"], "unknown room FloorPlan999_v0"),
     (["How many florbs are there?", "--scene", ROOM], "knows no object called 'florbs'"),
     (["", "--scene", ROOM], "no words"),
-    (["How many apples are there?", "--scene", ROOM, "--graph", "memory"], "unknown graph"),
+    (["How many apples are there?", "--scene", ROOM, "--graph", "sonar"], "unknown graph"),
+    (["How many apples are there?", "--scene", ROOM, "--graph", "memory"], "--graph memory needs --run RUN"),
 ])
 def test_ask_bad_input_is_a_clear_error(room, args, message):
     done = ask(*args)
