@@ -1,7 +1,7 @@
 -- The keqa extension 1.4: memory's voxel key and occupancy rule, and the planner's regions
 -- (sql/regions.sql). The occupied voxels of every run as one view, which fusion's readers (objects,
 -- export, counts) and the planner read: the occupancy rule is written once, in keqa.voxel_is_occupied.
--- depends: 0015_exploring_agent
+-- depends: 0015_exploring_agent 0013_curated_knowledge
 
 ALTER EXTENSION keqa UPDATE TO '1.4';
 
