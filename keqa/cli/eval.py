@@ -175,6 +175,10 @@ def explore(
                       f"{r['episode_wall_s_median']:.1f}",
                       "-" if r["decision_s_median"] is None else f"{r['decision_s_median']:.2f}")
     console.print(table)
+    common = report["common"]
+    if common.get("pairs"):
+        console.print(f"on the {common['pairs']} questions every policy has ({', '.join(common['rooms'])}): " + "; ".join(
+            f"{p} {c['accuracy']:.1f}% at {c['path_m']:.2f} m" for p, c in common["policies"].items()), highlight=False)
 
 
 @app.command()

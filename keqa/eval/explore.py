@@ -87,4 +87,11 @@ def score(conn, name: str) -> dict:
             "frames": statistics.fmean(r[7] for r in v), "stop_reasons": dict(Counter(r[8] for r in v)),
             "episode_wall_s_median": statistics.median(r[9] for r in v),
             "decision_s_median": statistics.median(decisions) if decisions else None}
+    # and all of them on the pairs every policy has: one table whose rows compare
+    common = set.intersection(*({(r[11], r[1]) for r in v} for v in by.values()))
+    out["common"] = {"pairs": len(common), "rooms": sorted({k[0] for k in common}), "policies": {
+        policy: {"accuracy": 100.0 * sum(same(r[3], r[4]) for r in v if (r[11], r[1]) in common) / len(common),
+                 "path_m": statistics.fmean(r[5] for r in v if (r[11], r[1]) in common),
+                 "frames": statistics.fmean(r[7] for r in v if (r[11], r[1]) in common)}
+        for policy, v in by.items()} if common else {}}
     return out
