@@ -32,10 +32,10 @@ LOOKUPS = [
 ROOM = "FloorPlan28_v3"   # a kitchen of the test split
 QUESTIONS = [
     "How many apples are there in the room?",
-    "What objects that are a type of fruit are there in the room?",
-    "What objects used to spread butter are there in the room?",
+    "What objects that are a type of produce are there in the room?",
+    "What objects used to cut food are there in the room?",
     "Are there more mugs than cups in the room?",
-    "Is there an object that is used to store food near the sink?",
+    "Is there an object used for keeping food cold near the sink?",
     "Which things on the countertop are in the room?",
 ]
 
