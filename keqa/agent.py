@@ -281,7 +281,7 @@ def opening_steps(grid: Grid, stand: int, box: np.ndarray, camera_height: float,
     return steps + [Close()]
 
 
-def _pulled_box(box: tuple[float, ...], shift) -> tuple[tuple[float, ...], tuple[float, float, float]] | None:
+def pulled_box(box: tuple[float, ...], shift) -> tuple[tuple[float, ...], tuple[float, float, float]] | None:
     """What a pull by ``shift`` moved: the box memory had, swept by the shift (a drawer's front seen closed,
     out to where it stands open), with a margin; None where nothing slid (a door turns)."""
     shift = np.asarray(shift, dtype=float)
@@ -385,7 +385,7 @@ class _Body:
         else:
             return False
         self.open = step
-        self.moved = _pulled_box(step.box, (event.metadata.get("actionReturn") or {}).get("moved", (0, 0, 0)))
+        self.moved = pulled_box(step.box, (event.metadata.get("actionReturn") or {}).get("moved", (0, 0, 0)))
         return True
 
     def close(self) -> bool:

@@ -132,7 +132,7 @@ def test_what_an_open_drawer_shows_is_fused_where_it_rests_once_closed(sim):
     """A drawer slides out when opened; the agent knows by how much (it pulled it: OpenObject's
     actionReturn) and fusion moves what it sees in the pulled-out box back by that: the drawer's
     voxels land in its closed box, where the scene graph has it."""
-    from keqa.agent import _pulled_box, facing
+    from keqa.agent import pulled_box, facing
     from keqa.perception.fusion import frame_voxels, unpack
 
     drawer = "Drawer|-00.50|+00.78|-01.45"
@@ -146,7 +146,7 @@ def test_what_an_open_drawer_shows_is_fused_where_it_rests_once_closed(sim):
     e = _look_from(sim, stand, yaw, horizon)
     opened = sim.step(action="OpenObject", x=0.5, y=0.5, forceAction=True)     # pointing at it
     assert opened.metadata["lastActionSuccess"], opened.metadata["errorMessage"]
-    moved = _pulled_box(tuple(box.ravel()), opened.metadata["actionReturn"]["moved"])
+    moved = pulled_box(tuple(box.ravel()), opened.metadata["actionReturn"]["moved"])
     assert moved is not None and abs(moved[1][0]) > 0.1           # it slides out along x
     e = _look_from(sim, stand, yaw, horizon)
     assert drawer in e.instance_masks
