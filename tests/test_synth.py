@@ -174,6 +174,17 @@ def test_a_question_that_is_no_question_is_refused(synth):
     assert "no words" in str(results[0]) and "too long" in str(results[2])
 
 
+def test_a_word_the_program_does_not_read_is_refused_not_dropped(synth):
+    """Issue 14.3: "zorblax" was dropped and the question answered as "How many objects are near
+    the sink?". Every word is quoted by the program, a frame's or a function word, or the question
+    is refused naming the words it could not read; a negation counts only inside a frame that has it."""
+    results = synth.programs(["How many zorblax are near the sink?", "How many apples are not near the sink?",
+                              "How many apples are near the sink?",
+                              "Any chance there's an apple not far from the sink?"])
+    assert [type(r).__name__ for r in results] == ["BadInput", "BadInput", "Programs", "Programs"]
+    assert "the word 'zorblax'" in str(results[0]) and "the word 'not'" in str(results[1])
+
+
 @pytest.mark.parametrize("path", PARAPHRASES, ids=lambda p: p.stem)
 def test_the_robustness_set_pairs_rephrasings_with_dataset_questions(path):
     """A hand-written robustness set (its score is measured by `keqa eval paraphrases`): at least
@@ -232,6 +243,7 @@ def test_ask_lists_what_the_room_has(db_url, room):
     (["How many apples are there?", "--scene", "FloorPlan999_v0"], "unknown room FloorPlan999_v0"),
     (["How many florbs are there?", "--scene", ROOM], "knows no object called 'florbs'"),
     (["", "--scene", ROOM], "no words"),
+    (["How many zorblax are near the sink?", "--scene", ROOM], "could not read the word 'zorblax'"),
     (["How many apples are there?", "--scene", ROOM, "--graph", "memory"], "unknown graph"),
 ])
 def test_ask_bad_input_is_a_clear_error(room, args, message):

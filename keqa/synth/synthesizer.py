@@ -3,8 +3,8 @@
 Our model (``pointer``) gives both programs, compiled from the grammar's actions it decoded; the
 paper's baseline (``baseline``) writes the answer program token by token and has no plan program.
 Either way a program is handed on only after the safe executor's check accepts it. A question the
-model reads with too little confidence, or whose copied words name nothing keqa knows, is refused
-with a reason instead of answered with a guess.
+model reads with too little confidence, that has a word its program does not read (keqa.synth.words),
+or whose copied words name nothing keqa knows, is refused with a reason instead of answered with a guess.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from keqa.synth.actions import compile_programs, tokenize
 from keqa.synth.pointer import beam_decode
 from keqa.synth.seq2seq import sql_text
 from keqa.synth.train import Checkpoint, batch_words, checkpoint_path, load
+from keqa.synth.words import unread_words
 
 MIN_CONFIDENCE = 0.5     # below this at any step, the model's reading is a guess
 BEAM = 1                 # beam width of our model's grammar-guided search (1: greedy)
@@ -94,7 +95,14 @@ class Synthesizer:
                             f"({decoded.confidence:.2f} at its least sure step)",
                             hint="ask it the way the K-EQA questions are asked, e.g. "
                                  '"How many objects used to cut food are near the sink?"')
-        answer_sql, plan_sql = compile_programs(decoded, tokenize(question))
+        tokens = tokenize(question)
+        unread = unread_words(tokens, decoded.spans)
+        if unread:
+            words = ", ".join(repr(w) for w in unread)
+            return BadInput(f"keqa could not read the word{'s' if len(unread) > 1 else ''} {words} of the question",
+                            hint="its program would leave them out; name objects as AI2-THOR does and ask it the "
+                                 'way the K-EQA questions are asked, e.g. "How many knives are near the sink?"')
+        answer_sql, plan_sql = compile_programs(decoded, tokens)
         return self._checked(answer_sql, plan_sql, decoded.confidence)
 
     @staticmethod
