@@ -73,3 +73,39 @@ def test_bad_rdf_input_is_a_clear_error(tmp_path):
         list(rdf.read_edges(broken))
     done = subprocess.run([*KEQA, "kg", "import", "--rdf", str(tmp_path / "missing.nt")], capture_output=True, text=True)
     assert done.returncode != 0 and "not found" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_import_that_would_empty_the_graph_is_refused(db_url, tmp_path):
+    """Issue 14.4: an empty (or foreign) RDF file replaced the graph with nothing and exited 0. It is
+    refused, the graph kept, unless asked with --replace; so is one that keeps under a tenth of it."""
+    import os
+
+    other = fresh_database(db_url, "keqa_rdf_empty")
+    migrate.migrate(other)
+    with psycopg.connect(other) as c:
+        importer.import_graph(c, sources=("aloof",), progress=False)
+        before = c.execute("SELECT count(*) FROM keqa.kg_edges").fetchone()[0]
+    empty, foreign = tmp_path / "e.nt", tmp_path / "foreign.nt"
+    empty.write_text("")
+    foreign.write_text("<http://example.org/a> <http://example.org/b> <http://example.org/c> .\n")
+    env = dict(os.environ, KEQA_DATABASE_URL=other)
+    for path in (empty, foreign):
+        done = subprocess.run([*KEQA, "kg", "import", "--rdf", str(path), "--quiet", "--no-age"], env=env,
+                              capture_output=True, text=True)
+        assert done.returncode == 2, (done.stdout, done.stderr)
+        assert "would leave the knowledge graph with 0 edges" in done.stderr and "--replace" in done.stderr
+        assert "Traceback" not in done.stderr
+        with psycopg.connect(other) as c:
+            assert c.execute("SELECT count(*) FROM keqa.kg_edges").fetchone()[0] == before
+    one = [importer.RawEdge("/c/en/knife", "/r/UsedFor", "/c/en/cut_food", "rdf")]
+    with psycopg.connect(other) as c:
+        with pytest.raises(BadInput, match="1 edges, under a tenth"):
+            importer.import_graph(c, one, progress=False)
+        c.rollback()
+        importer.import_graph(c, one, progress=False, replace=True)
+        assert c.execute("SELECT count(*) FROM keqa.kg_edges").fetchone()[0] == 1
+    done = subprocess.run([*KEQA, "kg", "import", "--rdf", str(empty), "--quiet", "--no-age", "--replace"], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    with psycopg.connect(other) as c:
+        assert c.execute("SELECT count(*) FROM keqa.kg_edges").fetchone()[0] == 0

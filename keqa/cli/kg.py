@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from keqa.db import connect, migrate
-from keqa.errors import BadInput
+from keqa.errors import BadInput, DataMissing
 from keqa.kg import age, conceptnet, importer, rdf
 from keqa.kg.stats import graph_stats
 
@@ -54,6 +54,8 @@ def import_(
     rdf_file: Path = typer.Option(None, "--rdf", help="Load the graph from an RDF file instead."),
     rdf_format: str = typer.Option(None, "--format", help="RDF format (nt, ttl, jsonld); default from the file name."),
     no_age: bool = typer.Option(False, "--no-age", help="Do not build the Apache AGE (Cypher) mirror."),
+    replace: bool = typer.Option(False, "--replace", help="Import even a graph with no edges, or under a tenth "
+                                 "of the edges there are now (refused otherwise)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
     """Load the knowledge graph, replacing the one in the database (in one transaction)."""
@@ -61,10 +63,14 @@ def import_(
     if unknown:
         raise BadInput(f"unknown ConceptNet subset {', '.join(unknown)}",
                        hint=f"choose from {', '.join(conceptnet.SOURCES)}")
+    if rdf_file is not None:
+        rdf.rdf_format(rdf_file, rdf_format)
+        if not rdf_file.is_file():
+            raise DataMissing(f"RDF file {rdf_file} not found", hint="keqa kg export FILE writes one")
     ensure_schema()
     edges = rdf.read_edges(rdf_file, rdf_format) if rdf_file else None
     with connect() as conn:
-        report = importer.import_graph(conn, edges, sources=tuple(source), progress=not quiet)
+        report = importer.import_graph(conn, edges, sources=tuple(source), progress=not quiet, replace=replace)
         has_age = age.available(conn)
         mirror = None if no_age or not has_age else age.mirror(conn)
     print_report(report, mirror, age_missing=not has_age)

@@ -18,6 +18,7 @@ from typing import Iterable
 from psycopg import sql
 from tqdm import tqdm
 
+from keqa.errors import BadInput
 from keqa.kg import conceptnet, senses
 from keqa.kg.conceptnet import RawEdge
 
@@ -56,9 +57,14 @@ def _object_forms(categories: list[conceptnet.CategoryForms]):
                 yield c.category, f, "fallback"
 
 
+MIN_SHARE = 0.1  # an import keeping under this share of the graph's edges must be asked for (replace=True)
+
+
 def import_graph(conn, edges: Iterable[RawEdge] | None = None, *, sources=conceptnet.SOURCES,
-                 progress: bool = True) -> ImportReport:
-    """Replace the knowledge graph with ``edges`` (default: the ConceptNet subsets ``sources``)."""
+                 progress: bool = True, replace: bool = False) -> ImportReport:
+    """Replace the knowledge graph with ``edges`` (default: the ConceptNet subsets ``sources``).
+    An import that would leave no edges, or under MIN_SHARE of the edges there are, is refused
+    (BadInput) unless ``replace``: an empty or foreign file must not wipe the graph."""
     started = time.perf_counter()
     report = ImportReport()
     categories = conceptnet.read_categories()
@@ -84,6 +90,8 @@ def import_graph(conn, edges: Iterable[RawEdge] | None = None, *, sources=concep
             rejected.append((head, e.relation, tail, e.source, reason))
             continue
         accepted.append((head, e.relation, tail, e.source, e.dataset, e.weight, e.license, e.surface_text))
+    if not replace:
+        _refuse_shrinking(conn, len(accepted))
 
     with conn.transaction():
         _load(conn, accepted, rejected, categories, forms, progress)
@@ -96,6 +104,17 @@ def import_graph(conn, edges: Iterable[RawEdge] | None = None, *, sources=concep
         report.closure_rows = _count(conn, "keqa.category_isa_closure")
     report.seconds = time.perf_counter() - started
     return report
+
+
+def _refuse_shrinking(conn, new: int) -> None:
+    old = _count(conn, "keqa.kg_edges")
+    hint = "pass --replace (replace=True) to import it anyway"
+    if new == 0:
+        raise BadInput(f"the import would leave the knowledge graph with 0 edges (it has {old:,}): "
+                       "the input holds no ConceptNet edges", hint=hint)
+    if new < MIN_SHARE * old:
+        raise BadInput(f"the import would leave the knowledge graph with {new:,} edges, under a tenth of "
+                       f"the {old:,} it has", hint=hint)
 
 
 def _count(conn, table: str, where: str | None = None) -> int:
