@@ -7,6 +7,7 @@ FloorPlan of each room type, a few variants each.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 from collections import Counter, defaultdict
 
@@ -16,6 +17,7 @@ import pytest
 
 from conftest import KEQA
 from keqa.db import database_url, fresh_database, migrate
+from keqa.errors import BadInput
 from keqa.scenes import geometry, loader, priors, quantities, relations, rooms, stats, thor
 
 FLOORPLANS = [2, 27, 201, 227, 301, 327, 401, 427]     # a train and a test FloorPlan per room type
@@ -367,3 +369,15 @@ def test_floorplan_lists_and_ranges():
 
     assert parse_floorplans(["1,FloorPlan201", "301-303"]) == [1, 201, 301, 302, 303]
     assert parse_floorplans(None) is None
+
+
+@pytest.mark.parametrize("value, message", [
+    ("30-26", "the range 30-26 holds no FloorPlan"), (",", "no FloorPlan in ','"), ("", "no FloorPlan in ''"),
+    (" , ,", "no FloorPlan in"),
+])
+def test_an_empty_floorplan_selection_is_an_error_not_everything(value, message):
+    """Issue 14.5: `-f 30-26` and `-f ,` selected nothing, which loaded all 120 FloorPlans."""
+    from keqa.cli.scenes import parse_floorplans
+
+    with pytest.raises(BadInput, match=re.escape(message)):
+        parse_floorplans([value])

@@ -20,15 +20,22 @@ console = Console()
 
 def parse_floorplans(values: list[str] | None) -> list[int] | None:
     """'28', 'FloorPlan28', '1,201,301' and ranges '201-205' (repeatable) -> FloorPlan numbers."""
-    if not values:
+    if values is None or values == []:
         return None
     out = []
     for value in values:
-        for part in filter(None, (p.strip() for p in value.split(","))):
+        parts = [p.strip() for p in value.split(",") if p.strip()]
+        if not parts:   # selecting nothing must not mean everything
+            raise BadInput(f"no FloorPlan in {value!r}", hint="name FloorPlans like 28, 1,201,301 or 201-205; "
+                           "leave -f out to load all 120")
+        for part in parts:
             m = re.fullmatch(r"(?:FloorPlan)?(\d+)-(?:FloorPlan)?(\d+)", part, flags=re.IGNORECASE)
             if m:
                 first, last = thor.parse_floorplan(m.group(1)), thor.parse_floorplan(m.group(2))
-                out.extend(fp for fp in thor.FLOORPLANS if first <= fp <= last)
+                chosen = [fp for fp in thor.FLOORPLANS if first <= fp <= last]
+                if not chosen:
+                    raise BadInput(f"the range {part} holds no FloorPlan", hint=f"write it low to high: {last}-{first}")
+                out.extend(chosen)
             else:
                 out.append(thor.parse_floorplan(part))
     return sorted(set(out))
