@@ -8,12 +8,46 @@ from pathlib import Path
 
 import platformdirs
 
+from keqa.errors import BadInput
+
 
 def keqa_home() -> Path:
     home = os.environ.get("KEQA_HOME")
     path = Path(home) if home else Path(platformdirs.user_data_dir("keqa", appauthor=False))
     path.mkdir(parents=True, exist_ok=True)
     return path.resolve()
+
+
+def _blocking_parent(path: Path) -> Path | None:
+    for folder in path.parents:
+        if folder.exists():
+            return None if folder.is_dir() else folder
+    return None
+
+
+def writable_file(path: Path, what: str, make_folder: bool = False) -> Path:
+    """``path`` if a file can be written there, else BadInput naming ``what`` (the option). Its
+    folder must exist, unless ``make_folder`` (keqa's own default paths). Called before any work,
+    so that a bad path fails at once."""
+    path = Path(path)
+    hint = f"choose a file in a writable folder for {what}"
+    if path.is_dir():
+        raise BadInput(f"cannot write {path}: it is a directory", hint=hint)
+    blocking = _blocking_parent(path)
+    if blocking is not None:
+        raise BadInput(f"cannot write {path}: {blocking} is not a directory", hint=hint)
+    if not make_folder and not path.parent.is_dir():
+        raise BadInput(f"cannot write {path}: there is no folder {path.parent}", hint=hint)
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as err:
+        raise BadInput(f"cannot write {path}: {err.strerror or err}", hint=hint) from None
+    return path
 
 
 def cache_dir() -> Path:

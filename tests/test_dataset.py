@@ -184,3 +184,20 @@ def test_stats_command(keqa_jsonl):
     assert done.returncode == 0, done.stderr
     stats = json.loads(done.stdout)
     assert sum(s["questions"] for s in stats["keqa"].values()) == len(lines(keqa_jsonl))
+
+
+@pytest.mark.parametrize("out", ["/etc/hostname/x.jsonl", "DIR"])
+def test_an_unwritable_output_is_refused_before_any_work(db_url, rooms, tmp_path, out):
+    """Issue 14.7: `--out /unwritable/x.jsonl` committed the questions, then failed writing the file.
+    The output is checked first: nothing is generated or replaced."""
+    out = str(tmp_path) if out == "DIR" else out
+    query = "SELECT count(*), md5(string_agg(question_id || question, '' ORDER BY question_id)) FROM keqa.dataset_questions"
+    with psycopg.connect(db_url) as conn:
+        before = conn.execute(query).fetchone()
+    done = subprocess.run([*KEQA, "dataset", "generate", "--subset", "extension", "--rooms", rooms[0], "--rooms",
+                           rooms[-1], "--out", out, "--quiet"], capture_output=True, text=True)
+    assert done.returncode == 2, (done.stdout, done.stderr)
+    assert f"cannot write {out}" in done.stderr and "Traceback" not in done.stderr
+    assert "questions for" not in done.stdout
+    with psycopg.connect(db_url) as conn:
+        assert conn.execute(query).fetchone() == before

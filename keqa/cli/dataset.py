@@ -11,6 +11,7 @@ from rich.table import Table
 
 from keqa.db import connect, migrate
 from keqa.errors import BadInput
+from keqa.paths import writable_file
 
 app = typer.Typer(help="The K-EQA dataset: questions, their programs and answers.", no_args_is_help=True)
 console = Console()
@@ -26,10 +27,11 @@ def generate(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
     """Generate a subset's questions for the rooms in the database (replacing theirs), and write JSONL."""
-    from keqa.dataset.generate import generate as run
+    from keqa.dataset.generate import default_output, generate as run
 
     if subset not in ("keqa", "extension"):
         raise BadInput(f"unknown subset {subset!r}", hint="keqa or extension")
+    writable_file(out or default_output(subset), "--out", make_folder=out is None)   # before any work: a failed write must not follow a commit
     migrate.migrate()
     report = run(subset, rooms or None, workers=workers, seed=seed, out=out, progress=not quiet)
     console.print(f"{report.questions:,} questions for {report.rooms:,} rooms ({report.candidates:,} candidates "
