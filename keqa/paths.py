@@ -14,7 +14,13 @@ from keqa.errors import BadInput
 def keqa_home() -> Path:
     home = os.environ.get("KEQA_HOME")
     path = Path(home) if home else Path(platformdirs.user_data_dir("keqa", appauthor=False))
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied")
+    except OSError as err:
+        raise BadInput(f"keqa's home {path} is not a usable folder: {err.strerror or err}",
+                       hint="set KEQA_HOME to a writable folder, or unset it") from None
     return path.resolve()
 
 
@@ -47,6 +53,24 @@ def writable_file(path: Path, what: str, make_folder: bool = False) -> Path:
             path.unlink()
     except OSError as err:
         raise BadInput(f"cannot write {path}: {err.strerror or err}", hint=hint) from None
+    return path
+
+
+def writable_dir(path: Path, what: str) -> Path:
+    """``path`` if it is (or can be made) a folder keqa can write into, else BadInput."""
+    path = Path(path)
+    hint = f"choose a writable folder for {what}"
+    if path.exists() and not path.is_dir():
+        raise BadInput(f"cannot write into {path}: it is not a directory", hint=hint)
+    blocking = _blocking_parent(path)
+    if blocking is not None:
+        raise BadInput(f"cannot write into {path}: {blocking} is not a directory", hint=hint)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise BadInput(f"cannot write into {path}: {err.strerror or err}", hint=hint) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise BadInput(f"cannot write into {path}: permission denied", hint=hint)
     return path
 
 

@@ -57,12 +57,34 @@ def _interrupted(signum, frame):
     raise KeyboardInterrupt
 
 
+def _usage_error(err) -> None:
+    """A value the command line cannot take (click's usage errors): one line and a hint, exit 2."""
+    if type(err).__name__ == "NoArgsIsHelpError":   # no arguments: the help, as click shows it
+        err.show()
+        raise SystemExit(err.exit_code)
+    command = err.ctx.command_path if getattr(err, "ctx", None) is not None else "keqa"
+    message = " ".join(err.format_message().split())
+    fail(f"{message}\n  hint: {command} --help says what it takes", 2)
+
+
 def main() -> None:
+    from typer._click import exceptions as click_errors   # the click typer carries
+
     signal.signal(signal.SIGINT, _interrupted)
     try:
-        app()
+        code = app(standalone_mode=False)
+        raise SystemExit(code if isinstance(code, int) and not isinstance(code, bool) else 0)
+    except click_errors.UsageError as err:
+        _usage_error(err)
+    except click_errors.ClickException as err:
+        fail(" ".join(err.format_message().split()), err.exit_code)
+    except typer.Abort:
+        raise SystemExit(130)
     except KeqaError as err:
         fail(str(err), err.exit_code)
+    except psycopg.OperationalError as err:   # the server went away, or refuses this connection
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        fail(f"database unavailable: {first}\n  hint: keqa db status says whether the server runs", 3)
     except psycopg.Error as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         fail(f"database error: {first}")
@@ -71,3 +93,7 @@ def main() -> None:
     except BrokenPipeError:
         sys.stderr.close()
         raise SystemExit(0)
+    except OSError as err:   # a path a command was given that it cannot read or write
+        if err.filename is None:
+            raise
+        fail(f"cannot use {err.filename}: {err.strerror or err}\n  hint: check the path and its permissions", 2)

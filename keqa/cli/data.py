@@ -11,6 +11,7 @@ from rich.table import Table
 from keqa.data import fetch as fetching
 from keqa.data import sources
 from keqa.errors import DataMissing
+from keqa.paths import writable_dir
 
 app = typer.Typer(help="The source data: AI2-THOR scenes and ConceptNet subsets.", no_args_is_help=True)
 console = Console()
@@ -56,6 +57,8 @@ def fetch(
 
     Exits 4 if a file made by hand in the keqa workplace is missing and no --mirror was given.
     """
+    if dest is not None:
+        writable_dir(dest, "--dest")
     report = fetching.fetch(dest, only=only, mirror=mirror, upstream_mirror=upstream_mirror, progress=not quiet)
     # One line per file rather than a table: the upstream URLs are too long for a column.
     styles = {"fetched": "green", "skipped": "dim", "needs a mirror": "red"}

@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from keqa.db import connection, extension, migrate as migrations, server
+from keqa.errors import BadInput
 
 app = typer.Typer(help="The PostgreSQL server keqa uses: embedded by default, or KEQA_DATABASE_URL.",
                   no_args_is_help=True)
@@ -88,6 +89,8 @@ def rollback(
     everything: bool = typer.Option(False, "--all", help="Roll back every step."),
 ) -> None:
     """Roll back the last applied migration step (or --to STEP, or --all)."""
+    if to is not None and everything:
+        raise BadInput("--to and --all say different things", hint="give one: --to STEP keeps STEP, --all keeps nothing")
     done = migrations.rollback(to=to, everything=everything)
     console.print(f"rolled back: {', '.join(done)}" if done else "nothing to roll back")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -9,9 +10,13 @@ import typer
 
 from keqa.env import ENVS, make_controller
 from keqa.errors import BadInput
+from keqa.paths import writable_dir
 
 app = typer.Typer(help="The embodied simulator: rooms rendered from an agent's camera (ai2thor's API).",
                   no_args_is_help=True)
+
+
+MIN_GRID, MAX_GRID = 0.05, 2.0   # metres: finer grids take minutes to flood, coarser reach nothing
 
 
 def parse_pose(text: str) -> tuple[float, float, float, float]:
@@ -20,7 +25,7 @@ def parse_pose(text: str) -> tuple[float, float, float, float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 4:
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
         raise BadInput(f"--pose {text!r} is not x,z,yaw,horizon",
                        hint="e.g. --pose -2.5,-1.5,90,30 (metres; yaw 0 faces +z, 90 faces +x; horizon >0 looks down)")
     return tuple(values)
@@ -57,6 +62,9 @@ def render(
     from PIL import Image
 
     chosen = parse_pose(pose) if pose is not None else None
+    if not (math.isfinite(fov) and 1 <= fov <= 179):
+        raise BadInput(f"--fov {fov:g} is no field of view", hint="degrees between 1 and 179 (ai2thor's default 90)")
+    writable_dir(out, "--out")
     controller = make_controller(env, scene=scene, width=width, height=height, fieldOfView=fov)
     try:
         event = controller.last_event
@@ -95,6 +103,9 @@ def reachable(
     grid: float = typer.Option(0.25, "--grid", help="Grid size in metres (ai2thor's gridSize)."),
 ) -> None:
     """Count the grid points an agent can reach from the room's start (GetReachablePositions)."""
+    if not (math.isfinite(grid) and MIN_GRID <= grid <= MAX_GRID):
+        raise BadInput(f"--grid {grid:g} is out of range", hint=f"a grid size in metres from {MIN_GRID} to {MAX_GRID} "
+                       "(ai2thor's default 0.25)")
     controller = make_controller("keqa", scene=scene, gridSize=grid, width=16, height=16)
     try:
         event = controller.step(action="GetReachablePositions")

@@ -62,12 +62,13 @@ def paraphrases(
 ) -> None:
     """Robustness: the share of hand-written rephrasings answered as their canonical question is."""
     from keqa.errors import BadInput
-    from keqa.eval.synth import paraphrases as run
+    from keqa.eval.synth import paraphrases as run, read_robustness_set
 
     paths = paths or ROBUSTNESS_SETS
     for path in paths:
         if not path.is_file():
             raise BadInput(f"no file {path}", hint="the robustness sets are tests/data/paraphrases*.jsonl in a checkout")
+        read_robustness_set(path)      # a malformed file says so before the model loads
     with connect() as conn:
         reports = {str(path): run(conn, path, beam) for path in paths}
     if as_json:

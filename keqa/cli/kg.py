@@ -12,6 +12,7 @@ from rich.table import Table
 
 from keqa.db import connect, migrate
 from keqa.errors import BadInput, DataMissing
+from keqa.paths import writable_file
 from keqa.kg import age, conceptnet, importer, rdf
 from keqa.kg.stats import graph_stats
 
@@ -83,7 +84,8 @@ def export(
     graph: Graph = typer.Option(Graph.restricted, help="The K-EQA graph, or every imported edge."),
 ) -> None:
     """Write the knowledge graph as RDF (N-Triples, Turtle or JSON-LD)."""
-    rdf.rdf_format(path, rdf_format)  # a bad format fails before any work
+    rdf.rdf_format(path, rdf_format)  # a bad format or path fails before any work
+    writable_file(path, "the RDF file")
     with connect() as conn:
         n = rdf.export(conn, path, rdf_format, graph.value)
     console.print(f"wrote {n:,} triples to {path}")
@@ -153,9 +155,11 @@ def cypher(
     columns: str = typer.Option("result", "--columns", help="Comma-separated names of what it RETURNs."),
 ) -> None:
     """Run a Cypher query on the Apache AGE mirror of the K-EQA graph."""
+    names = [c.strip() for c in columns.split(",") if c.strip()]
+    age.check_query(query_text, names)   # before the database
     with connect() as conn:
         if not age.installed(conn):
             raise BadInput("Apache AGE is not installed in this database",
                            hint="it comes with the embedded server; run `keqa kg import` to build the mirror")
-        for row in age.cypher(conn, query_text, [c.strip() for c in columns.split(",") if c.strip()]):
+        for row in age.cypher(conn, query_text, names):
             typer.echo("\t".join(str(v) for v in row))

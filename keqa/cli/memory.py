@@ -10,6 +10,8 @@ from rich.console import Console
 from rich.table import Table
 
 from keqa.db import connect, migrate
+from keqa.errors import BadInput
+from keqa.paths import writable_file
 from keqa.perception import MODES
 from keqa.perception.base import parse_flags
 from keqa.perception.fusion import DEFAULT_VOXEL, check_voxel
@@ -38,6 +40,8 @@ def scan(
 
     from keqa.memory.scan import scan as run_scan
 
+    if scene is None and resume is None:
+        raise BadInput("a scan needs --scene ROOM, or --resume RUN", hint="e.g. keqa scan --scene FloorPlan28_v3")
     check_voxel(voxel)
     flags = parse_flags(flag)
     migrate.migrate()
@@ -109,6 +113,7 @@ def export(run: str = typer.Argument(..., help="A run id."),
     """The voxel reconstruction as a coloured point cloud (PLY, open3d)."""
     from keqa.memory import export as exporting, store
 
+    writable_file(ply, "--ply")
     with connect() as conn:
         n = exporting.export_ply(conn, store.get_run(conn, run), ply)
     console.print(f"wrote {n:,} points to {ply}")
@@ -120,6 +125,7 @@ def topdown(run: str = typer.Argument(..., help="A run id."),
     """A top-down image of the memory with the perceived boxes and the agent's path."""
     from keqa.memory import export as exporting, store
 
+    writable_file(png, "--png")
     with connect() as conn:
         w, h = exporting.export_topdown(conn, store.get_run(conn, run), png)
     console.print(f"wrote {w}x{h} image to {png}")

@@ -8,6 +8,8 @@ import typer
 from rich.console import Console
 
 from keqa.db import connect
+from keqa.errors import BadInput
+from keqa.paths import writable_file
 
 app = typer.Typer(help="Train keqa's models on the generated dataset.", no_args_is_help=True)
 console = Console()
@@ -27,6 +29,9 @@ def synth(
     """Train a text-to-SQL model (or Blindfold) on both subsets' train questions."""
     from keqa.synth import train
 
+    if model not in ("pointer", "baseline", "blindfold"):
+        raise BadInput(f"unknown model {model!r}", hint="pointer, baseline or blindfold")
+    writable_file(out or train.trained_path(model), "--out", make_folder=out is None)
     with connect() as conn:
         checkpoint = train.train(conn, model, epochs=epochs, seed=seed, limit=limit, progress=not quiet)
     path = checkpoint.save(out or train.trained_path(model))
@@ -53,7 +58,8 @@ def segmentation(
     """Train the learned perception's segmentation network on frames rendered from the training rooms."""
     from keqa.perception import segnet, train
 
-    size = segnet.check_size(size or train.DEFAULT_SIZE)     # before the database: a bad size says so at once
+    size = segnet.check_size(train.DEFAULT_SIZE if size is None else size)   # before the database: at once
+    writable_file(out or segnet.trained_path(), "--out", make_folder=out is None)
     with connect() as conn:
         checkpoint = train.train(conn, frames=frames or train.DEFAULT_FRAMES, epochs=epochs or train.DEFAULT_EPOCHS,
                                  seed=seed, size=size, cache=not no_cache, progress=not quiet)

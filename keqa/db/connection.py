@@ -12,7 +12,7 @@ from typing import Iterator
 
 import psycopg
 
-from keqa.errors import DatabaseUnavailable, KeqaError
+from keqa.errors import BadInput, DatabaseUnavailable
 
 MIN_SERVER_VERSION = 150000
 
@@ -53,7 +53,9 @@ def open_connection(url: str | None = None, *, autocommit: bool = False) -> psyc
             hint="start that server, fix KEQA_DATABASE_URL, or unset it to use keqa's embedded PostgreSQL",
         ) from None
     except psycopg.ProgrammingError as err:
-        raise KeqaError(f"KEQA_DATABASE_URL is not a valid PostgreSQL URL: {err}") from None
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise BadInput(f"KEQA_DATABASE_URL is not a valid PostgreSQL URL: {reason}",
+                       hint="e.g. postgresql://user@host/db, or unset it to use keqa's embedded PostgreSQL") from None
     if conn.info.server_version < MIN_SERVER_VERSION:
         version = conn.info.server_version
         conn.close()

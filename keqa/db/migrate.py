@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import psycopg
 
 from keqa.db.connection import database_url, open_connection
-from keqa.errors import KeqaError
+from keqa.errors import BadInput, KeqaError
 from keqa.paths import resource_dir
 
 
@@ -50,7 +50,7 @@ def steps() -> list[str]:
 
 def _check_step(step: str) -> None:
     if step not in steps():
-        raise KeqaError(f"no migration step {step!r}", hint="steps: " + ", ".join(steps()))
+        raise BadInput(f"no migration step {step!r}", hint="steps: " + ", ".join(steps()))
 
 
 def status(url: str | None = None) -> list[StepState]:

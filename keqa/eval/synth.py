@@ -122,9 +122,39 @@ def _train_answers(conn, subset: str) -> dict[str, Counter]:
     return out
 
 
+ROBUSTNESS_FIELDS = ("room", "type", "paraphrase", "answer")
+
+
+def read_robustness_set(path) -> list[dict]:
+    """The rows of a robustness set's JSONL, or BadInput naming the file and line that is not one."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise BadInput(f"cannot read {path}: {getattr(err, 'strerror', None) or err}") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as err:
+            raise BadInput(f"{path}:{number} is not JSON ({err.msg})",
+                           hint="one JSON object a line: room, subset, type, canonical, paraphrase, answer") from None
+        missing = [k for k in ROBUSTNESS_FIELDS if not isinstance(row, dict) or k not in row]
+        if missing or row["type"] not in QUESTION_TYPES or not isinstance(row["paraphrase"], str) \
+                or not isinstance(row["room"], str):
+            raise BadInput(f"{path}:{number} is not a robustness pair"
+                           + (f" (no {', '.join(missing)})" if missing else " (a bad type, room or paraphrase)"),
+                           hint="one JSON object a line: room, subset, type, canonical, paraphrase, answer")
+        rows.append(row)
+    if not rows:
+        raise BadInput(f"{path} holds no robustness pairs")
+    return rows
+
+
 def paraphrases(conn, path, beam: int | None = None) -> dict:
     """A hand-written robustness set: does each rephrasing get its canonical question's answer?"""
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = read_robustness_set(path)
     synth = Synthesizer.load("pointer", beam=beam or BEAM)
     said = synth.programs([r["paraphrase"] for r in rows])
     by_type: dict[str, list[bool]] = defaultdict(list)

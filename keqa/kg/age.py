@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import psycopg
 from psycopg import sql
+
+from keqa.errors import BadInput
 
 GRAPH = "keqa_kg"
 
@@ -101,16 +104,30 @@ def mirror(conn) -> MirrorReport | None:
     return MirrorReport(vertices, edges)
 
 
+def check_query(query: str, columns: list[str]) -> None:
+    """BadInput for what cannot be sent: keqa's quote tag in the query, no column to return."""
+    if "$keqa$" in query:
+        raise BadInput("the query may not contain $keqa$", hint="keqa quotes the query with it; write it otherwise")
+    if not columns:
+        raise BadInput("--columns names no column", hint="name what the query RETURNs: --columns a,b")
+
+
 def cypher(conn, query: str, columns: list[str]) -> list[tuple]:
-    """Run a Cypher query on the mirror; ``columns`` names what it RETURNs."""
+    """Run a Cypher query on the mirror; ``columns`` names what it RETURNs. A query PostgreSQL or
+    AGE refuses is a BadInput with AGE's own first line (the transaction rolled back to before it)."""
+    check_query(query, columns)
+    tag = "$keqa$"
+    cols = sql.SQL(", ").join(sql.SQL("{} ag_catalog.agtype").format(sql.Identifier(c)) for c in columns)
+    statement = sql.SQL("SELECT * FROM ag_catalog.cypher({g}, {q}) AS ({cols})").format(
+        g=sql.Literal(GRAPH), q=sql.SQL(f"{tag}{query}{tag}"), cols=cols)
     prepare_session(conn)
     try:
-        cols = sql.SQL(", ").join(sql.SQL("{} ag_catalog.agtype").format(sql.Identifier(c)) for c in columns)
-        tag = "$keqa$"
-        if tag in query:
-            raise ValueError("the query may not contain $keqa$")
-        statement = sql.SQL("SELECT * FROM ag_catalog.cypher({g}, {q}) AS ({cols})").format(
-            g=sql.Literal(GRAPH), q=sql.SQL(f"{tag}{query}{tag}"), cols=cols)
-        return conn.execute(statement).fetchall()
+        with conn.transaction():   # a savepoint: a failed query leaves the session usable
+            return conn.execute(statement).fetchall()
+    except psycopg.Error as err:
+        lines = str(err).strip().splitlines()
+        raise BadInput(f"the Cypher query failed: {lines[0] if lines else type(err).__name__}",
+                       hint=f"--columns must name as many columns as the query RETURNs ({len(columns)} now)") from None
     finally:
-        conn.execute("RESET search_path")
+        if conn.info.transaction_status != psycopg.pq.TransactionStatus.INERROR:
+            conn.execute("RESET search_path")
