@@ -14,7 +14,7 @@ import typer
 
 from keqa.errors import KeqaError
 
-app = typer.Typer(
+_app = typer.Typer(
     name="keqa",
     help="Knowledge-based embodied question answering that lives in PostgreSQL.",
     no_args_is_help=True,
@@ -24,25 +24,43 @@ app = typer.Typer(
 )
 
 
-def _register() -> None:
-    from keqa.cli import ask, data, dataset, db, demo, eval, kg, memory, scenes, train
-
-    app.add_typer(db.app, name="db")
-    app.add_typer(kg.app, name="kg")
-    app.add_typer(scenes.app, name="scenes")
-    app.add_typer(data.app, name="data")
-    app.add_typer(dataset.app, name="dataset")
-    app.add_typer(train.app, name="train")
-    app.add_typer(eval.app, name="eval")
-    app.add_typer(memory.app, name="memory")
-    app.command("scan")(memory.scan)
-    from keqa.cli import env
-    app.add_typer(env.app, name="env")
-    app.command("ask")(ask.ask)
-    app.command("demo")(demo.demo)
+@_app.callback()
+def _keqa() -> None:
+    """Knowledge-based embodied question answering that lives in PostgreSQL."""
 
 
-_register()
+# Every command: (its module in keqa.cli, the object there, a group of commands or one command), in
+# the order --help lists them. A command line imports only the module of the command it names (a cold
+# `keqa ask` need not import numpy, open3d's perception or the data fetcher); `--help`, an unknown
+# command and `from keqa.cli import app` get them all.
+COMMANDS = {
+    "db": ("db", "app", True), "kg": ("kg", "app", True), "scenes": ("scenes", "app", True),
+    "data": ("data", "app", True), "dataset": ("dataset", "app", True), "train": ("train", "app", True),
+    "eval": ("eval", "app", True), "memory": ("memory", "app", True), "scan": ("memory", "scan", False),
+    "env": ("env", "app", True), "ask": ("ask", "ask", False), "demo": ("demo", "demo", False),
+}
+_registered: set[str] = set()
+
+
+def _register(only: str | None = None) -> typer.Typer:
+    import importlib
+
+    for name, (module, attribute, group) in COMMANDS.items():
+        if name in _registered or (only is not None and name != only):
+            continue
+        target = getattr(importlib.import_module(f"keqa.cli.{module}"), attribute)
+        if group:
+            _app.add_typer(target, name=name)
+        else:
+            _app.command(name)(target)
+        _registered.add(name)
+    return _app
+
+
+def __getattr__(name: str):
+    if name == "app":   # `from keqa.cli import app`: the app with every command registered
+        return _register()
+    raise AttributeError(name)
 
 
 def fail(message: str, code: int = 1) -> None:
@@ -71,8 +89,10 @@ def main() -> None:
     from typer._click import exceptions as click_errors   # the click typer carries
 
     signal.signal(signal.SIGINT, _interrupted)
+    first = sys.argv[1] if len(sys.argv) > 1 else None
+    _register(first if first in COMMANDS else None)
     try:
-        code = app(standalone_mode=False)
+        code = _app(standalone_mode=False)
         raise SystemExit(code if isinstance(code, int) and not isinstance(code, bool) else 0)
     except click_errors.UsageError as err:
         _usage_error(err)
