@@ -364,6 +364,51 @@ def test_the_role_and_the_transaction_refuse_what_the_allowlist_would_miss(sessi
     assert fingerprint(session) == before
 
 
+# Issue 14.1: the escapes that worked with check() bypassed, when programs ran on the caller's
+# (superuser) connection after SET ROLE, sent as a simple query. Now each fails on its own.
+ESCAPES = [
+    ("SELECT set_config('role', 'postgres', true)", r"permission denied to set role"),
+    ("SELECT set_config('role', 'postgres', true), (SELECT count(*) FROM ts_stat("
+     "'SELECT to_tsvector(pg_read_file(''/etc/hostname''))'))", r"permission denied to set role"),
+    ("SELECT count(*) FROM ts_stat('SELECT to_tsvector(pg_read_file(''/etc/hostname''))')",
+     r"permission denied for function pg_read_file"),
+    ("SET ROLE postgres", r"permission denied to set role|must be able to SET ROLE"),
+    ("RESET ROLE; COMMIT; CREATE TABLE keqa.intruder (a integer)", r"cannot insert multiple commands"),
+    ("SELECT 1; SELECT 2", r"cannot insert multiple commands"),
+    ("SELECT set_config('statement_timeout', '0', false); SELECT pg_sleep(2)", r"cannot insert multiple commands"),
+    ("SELECT set_config('statement_timeout', '0', false), pg_sleep(2)", r"took longer than 300 ms"),
+    ("SELECT pg_reload_conf()", r"permission denied for function pg_reload_conf"),
+    ("SELECT lo_import('/etc/hostname')", r"permission denied for function lo_import|read-only transaction"),
+]
+
+
+@pytest.mark.parametrize("program, refusal", ESCAPES, ids=_ids(ESCAPES))
+def test_the_sandbox_alone_stops_the_escapes_check_would_catch(session, before, program, refusal):
+    with pytest.raises(ProgramRejected):
+        check(program)
+    with pytest.raises(ProgramFailed, match=refusal):
+        executor._execute(session, program, ROOM, timeout_ms=300)
+    assert_usable(session)
+    assert fingerprint(session) == before
+    # what a program set does not outlive it: the next one runs as the sandbox, read-only, with its timeout
+    columns, rows = executor._execute(session, "SELECT current_user, current_setting('transaction_read_only'), "
+                                      "current_setting('statement_timeout')", ROOM, timeout_ms=400)
+    assert rows == [(executor.SANDBOX_ROLE, "on", "400ms")]
+
+
+def test_the_sandbox_role_is_no_superuser_can_switch_to_no_role_and_is_read_only_by_default(session):
+    columns, rows = executor._execute(session, """
+        SELECT current_user, r.rolsuper, r.rolcreaterole, r.rolcreatedb, r.rolreplication, r.rolbypassrls,
+               (SELECT count(*) FROM pg_auth_members m WHERE m.member = r.oid),
+               current_setting('default_transaction_read_only'), r.rolconfig
+          FROM pg_roles r WHERE r.rolname = current_user""", ROOM)
+    (user, superuser, createrole, createdb, replication, bypassrls, memberships, read_only, config), = rows
+    assert user == executor.SANDBOX_ROLE != session.info.user
+    assert not (superuser or createrole or createdb or replication or bypassrls) and memberships == 0
+    assert read_only == "on"
+    assert "default_transaction_read_only=on" in config and any(c.startswith("statement_timeout=") for c in config)
+
+
 def test_hostile_programs_changed_nothing(session, before):
     """After every case above (this test runs after them), the database is as it was."""
     assert fingerprint(session) == before
@@ -371,7 +416,7 @@ def test_hostile_programs_changed_nothing(session, before):
 
 # --- the sandbox --------------------------------------------------------------------------------
 
-def test_a_program_runs_as_the_reader_read_only_in_the_room_under_the_timeout(session):
+def test_a_program_runs_as_the_sandbox_read_only_in_the_room_under_the_timeout(session):
     state = ("SELECT current_user, current_setting('transaction_read_only'), "
              "coalesce(current_setting('keqa.room', true), ''), current_setting('statement_timeout')")
     caller = session.execute(state).fetchone()
@@ -379,8 +424,8 @@ def test_a_program_runs_as_the_reader_read_only_in_the_room_under_the_timeout(se
     columns, rows = executor._execute(
         session, "SELECT current_user, current_setting('transaction_read_only'), current_setting('keqa.room'), "
                  "current_setting('keqa.graph'), current_setting('statement_timeout')", ROOMS[1], timeout_ms=1234)
-    assert rows == [("keqa_reader", "on", ROOMS[1], "gt", "1234ms")]
-    assert caller[0] != "keqa_reader" and caller[1] == "off"
+    assert rows == [(executor.SANDBOX_ROLE, "on", ROOMS[1], "gt", "1234ms")]
+    assert caller[0] != executor.SANDBOX_ROLE and caller[1] == "off"
     assert session.execute(state).fetchone() == caller  # the caller's session is as it was
     session.rollback()
 
@@ -428,8 +473,15 @@ def test_an_autocommit_connection_works_and_stays_idle(rooms_url):
 
 
 def test_the_callers_open_transaction_keeps_its_work_and_the_memory_graph_is_read(session):
-    """Inside a caller's transaction the program runs in a savepoint: the caller's uncommitted rows
-    are seen, and survive the rollback; the memory graph shows the run's perceived objects only."""
+    """A program runs on the sandbox's own connection: it reads what is committed (the caller's
+    uncommitted rows are not its to see), the caller's open transaction keeps its work and stays
+    read-write; the memory graph shows the run's perceived objects only."""
+    pending = session.execute("INSERT INTO keqa.memory_runs (room_id) VALUES (%s) RETURNING run_id",
+                              (ROOM,)).fetchone()[0]
+    with pytest.raises(BadInput, match=f"unknown run {pending} "):
+        run_answer(session, "SELECT keqa.objects_all()", ROOM, graph="memory", run=pending)
+    assert session.info.transaction_status == TransactionStatus.INTRANS
+    session.rollback()
     run = session.execute("INSERT INTO keqa.memory_runs (room_id) VALUES (%s) RETURNING run_id", (ROOM,)).fetchone()[0]
     session.execute("""INSERT INTO keqa.perceived_objects
                            (room_id, run_id, object_id, category, box, score, voxel_count)
@@ -437,19 +489,21 @@ def test_the_callers_open_transaction_keeps_its_work_and_the_memory_graph_is_rea
                               (%(r)s, %(run)s, 'Apple|seen|2', 'Apple', '(2,0,0),(3,1,1)', 0.8, 12),
                               (%(r)s, %(run)s, 'Mug|seen|1', 'Mug', '(4,0,0),(5,1,1)', 0.7, 9)""",
                     {"r": ROOM, "run": run})
+    session.commit()
     program = "SELECT keqa.enumerate_objects(keqa.objects_all())"
     assert run_answer(session, program, ROOM, graph="memory", run=run) == [
         {"category": "Apple", "count": 2}, {"category": "Mug", "count": 1}]
     assert run_answer(session, "SELECT keqa.objects_named('apples')", ROOM, graph="memory", run=run) == \
         ["Apple|seen|1", "Apple|seen|2"]
     assert run_answer(session, program, ROOM) != run_answer(session, program, ROOM, graph="memory", run=run)
-    assert session.info.transaction_status == TransactionStatus.INTRANS
     assert session.execute("SELECT count(*) FROM keqa.perceived_objects WHERE run_id = %s", (run,)).fetchone()[0] == 3
     session.execute("INSERT INTO keqa.perceived_relations VALUES (%s, %s, 'Mug|seen|1', 'near', 'Apple|seen|1')",
                     (ROOM, run))  # still read-write
+    session.commit()
     assert run_answer(session, "SELECT keqa.objects_related(keqa.objects_all(), 'near', keqa.objects_named('apple'))",
                       ROOM, graph="memory", run=run) == ["Mug|seen|1"]
-    session.rollback()
+    session.execute("DELETE FROM keqa.memory_runs WHERE run_id = %s", (run,))
+    session.commit()
 
 
 # --- the checker --------------------------------------------------------------------------------
@@ -575,11 +629,12 @@ def test_dataset_programs_answer_as_they_do_outside_the_sandbox(session, questio
 
 
 def test_a_plan_program_selects_the_priors_of_its_categories(session):
-    """Priors written by the caller (uncommitted: FloorPlan28 is a test FloorPlan and counts none)."""
-    session.execute("""INSERT INTO keqa.scene_priors
+    """Priors written (and committed: programs read what is committed) by the caller, taken back after."""
+    added = session.execute("""INSERT INTO keqa.scene_priors
                        VALUES ('Pillow', 'on', 'Bed', 7, 0.5), ('Knife', 'on', 'CounterTop', 5, 0.4),
                               ('Knife', 'in', 'Drawer', 3, 0.2), ('Apple', 'in', 'Fridge', 4, 0.3)
-                       ON CONFLICT DO NOTHING""")
+                       ON CONFLICT DO NOTHING RETURNING object1_category, relation, object2_category""").fetchall()
+    session.commit()
     plan = ("SELECT * FROM keqa.scene_priori_relations_joint "
             "WHERE object1_category = ANY(keqa.categories_named('pillows')) "
             "OR (object1_category = ANY(keqa.categories_with('UsedFor', 'cut food', 1)) AND relation = 'on' "
@@ -592,7 +647,10 @@ def test_a_plan_program_selects_the_priors_of_its_categories(session):
     assert set(rows[0]) == {"object1_category", "object1_entity", "relation", "object2_category", "object2_entity",
                             "count", "probability"}
     assert len(rows) == len(direct(session, plan, ROOM))
-    session.rollback()
+    for a, rel, b in added:
+        session.execute("DELETE FROM keqa.scene_priors WHERE object1_category = %s AND relation = %s "
+                        "AND object2_category = %s", (a, rel, b))
+    session.commit()
 
 
 # --- users who are no superuser, on PostgreSQL 18 and 15 ----------------------------------------

@@ -13,12 +13,17 @@ A model writes the programs, so each one is untrusted text. Four walls stand bet
    exactly what was checked; and the regenerated text must have the program's own tokens (sqlglot
    reads some garbage leniently: "SELECT AS x" would become "SELECT x"). keqa's functions and views
    may be written without their schema; the regenerated program always says ``keqa.``;
-4. it runs as the role keqa_reader (migration 0008) in a READ ONLY transaction with a statement
-   timeout, the session's room set locally, and is always rolled back.
+4. it runs on a connection of its own that logs in as keqa_sandbox (migration 0014): no superuser,
+   a member of no role it could switch to, READ ONLY by default, with its own statement timeout;
+   sent in the extended protocol, so that the text is one statement; in a READ ONLY transaction with
+   the statement timeout and the room set locally, always rolled back. That wall stands on its own:
+   a program that got past the check still cannot switch role, read files, lift its timeout for
+   another statement, or write (tests/test_executor.py, ESCAPES).
 """
 
 from __future__ import annotations
 
+import os
 import re
 
 import psycopg
@@ -28,12 +33,15 @@ from sqlglot import exp
 from sqlglot.errors import SqlglotError
 from sqlglot.tokens import TokenType
 
-from keqa.errors import BadInput, KeqaError
+from keqa.errors import BadInput, DatabaseUnavailable, KeqaError
 
 MAX_LENGTH = 4000
 MAX_PARENTHESES = 20  # real programs nest 6 deep; sqlglot's parser recurses about 20 frames a level
 MAX_DEPTH = 64        # tree levels: a plan program's ORs chain one level each
-READER_ROLE = "keqa_reader"
+READER_ROLE = "keqa_reader"    # migration 0008: what the caller's connection once switched to
+SANDBOX_ROLE = "keqa_sandbox"  # migration 0014: the login programs run as
+SANDBOX_URL = "KEQA_SANDBOX_URL"            # where it must log in otherwise (a user's own server)
+SANDBOX_PASSWORD = "KEQA_SANDBOX_PASSWORD"  # its password, on a server that asks for one
 
 # The views programs read, with their columns (migrations 0001, 0004, 0007).
 VIEWS = {
@@ -296,11 +304,69 @@ def _first_line(err: Exception) -> str:
     return lines[0] if lines else type(err).__name__
 
 
+_sandboxes: dict[str, psycopg.Connection] = {}
+
+
+def _sandbox_conninfo(conn: psycopg.Connection) -> str:
+    """The caller's server and database, as keqa_sandbox (or KEQA_SANDBOX_URL where set)."""
+    if os.environ.get(SANDBOX_URL):
+        return os.environ[SANDBOX_URL]
+    params = conn.info.get_parameters()
+    params.pop("password", None)
+    params["user"] = SANDBOX_ROLE
+    if os.environ.get(SANDBOX_PASSWORD):
+        params["password"] = os.environ[SANDBOX_PASSWORD]
+    params.setdefault("dbname", conn.info.dbname)
+    params.setdefault("port", str(conn.info.port))
+    if conn.info.host:
+        params.setdefault("host", conn.info.host)
+    return psycopg.conninfo.make_conninfo(**params)
+
+
+def _sandbox_hint() -> str:
+    return (f"apply keqa's migrations (keqa db migrate); on your own server an administrator creates the "
+            f"login role {SANDBOX_ROLE} (README, Security), and {SANDBOX_URL} or {SANDBOX_PASSWORD} says how it "
+            "logs in")
+
+
+def sandbox(conn: psycopg.Connection) -> psycopg.Connection:
+    """The connection programs run on: logged in as keqa_sandbox on the caller's database, checked to
+    be no superuser, a member of no role, and READ ONLY by default. One per database, reused."""
+    conninfo = _sandbox_conninfo(conn)
+    box = _sandboxes.get(conninfo)
+    if box is not None and not box.closed and box.info.transaction_status == psycopg.pq.TransactionStatus.IDLE:
+        return box
+    if box is not None:
+        box.close()
+    try:
+        box = psycopg.connect(conninfo, connect_timeout=10)
+    except psycopg.Error as err:
+        raise DatabaseUnavailable(f"cannot log in as {SANDBOX_ROLE} to run programs: {_first_line(err)}",
+                                  hint=_sandbox_hint()) from None
+    try:
+        with box.transaction(force_rollback=True):
+            state = box.execute(
+                "SELECT r.rolsuper OR r.rolcreaterole OR r.rolcreatedb OR r.rolreplication OR r.rolbypassrls, "
+                "EXISTS (SELECT FROM pg_auth_members m WHERE m.member = r.oid), "
+                "current_setting('default_transaction_read_only'), current_user = session_user "
+                "FROM pg_roles r WHERE r.rolname = current_user").fetchone()
+    except psycopg.Error as err:
+        box.close()
+        raise KeqaError(f"cannot check the role {SANDBOX_ROLE}: {_first_line(err)}", hint=_sandbox_hint()) from None
+    if state is None or state[0] or state[1] or state[2] != "on" or not state[3]:
+        box.close()
+        raise KeqaError(f"the role programs would run as may hold more than they may: it must be no superuser, "
+                        "a member of no role and READ ONLY by default", hint=_sandbox_hint())
+    _sandboxes[conninfo] = box
+    return box
+
+
 def _execute(conn: psycopg.Connection, sql: str, room: str, graph: str = "gt", run: int | None = None,
              timeout_ms: int = 2000) -> tuple[list[str], list[tuple]]:
-    """Run ``sql`` as it is, in the sandbox: READ ONLY, as keqa_reader, under a statement timeout,
-    on ``room``'s graph, always rolled back. Returns (column names, rows). Does not check the program:
-    callers pass it through check() first."""
+    """Run ``sql`` as it is, in the sandbox: on a connection of its own as keqa_sandbox, one statement
+    (the extended protocol), READ ONLY, under a statement timeout, on ``room``'s graph, always rolled
+    back. Returns (column names, rows). Does not check the program: callers pass it through check()
+    first. The program reads what is committed: the caller's own open transaction is not its to see."""
     if graph not in ("gt", "memory"):
         raise BadInput(f"unknown graph {graph!r}", hint="the graph is 'gt' (ground truth) or 'memory'")
     if graph == "memory" and run is None:
@@ -311,25 +377,26 @@ def _execute(conn: psycopg.Connection, sql: str, room: str, graph: str = "gt", r
         raise BadInput(f"the timeout must be a whole number of milliseconds >= 1, not {timeout_ms!r}")
     if conn.info.transaction_status == psycopg.pq.TransactionStatus.INERROR:
         raise KeqaError("the connection's transaction has failed", hint="roll it back before running a program")
-    # A savepoint where the caller has a transaction open: the rollback then spares the caller's work.
-    with conn.transaction(force_rollback=True), conn.cursor(row_factory=tuple_row) as cur:
-        if not cur.execute("SELECT 1 FROM keqa.scene_rooms WHERE room_id = %s", (room,)).fetchone():
-            raise BadInput(f"unknown room {room}", hint="keqa scenes load puts rooms into the database")
-        if graph == "memory" and not cur.execute(
-                "SELECT 1 FROM keqa.memory_runs WHERE room_id = %s AND run_id = %s", (room, run)).fetchone():
-            raise BadInput(f"unknown run {run} of room {room}")
+    box = sandbox(conn)
+    with box.transaction(force_rollback=True), box.cursor(row_factory=tuple_row) as cur:
         try:
             cur.execute("SET TRANSACTION READ ONLY")
-            cur.execute(f"SET LOCAL ROLE {READER_ROLE}")
+            found = cur.execute(
+                "SELECT EXISTS (SELECT FROM keqa.scene_rooms WHERE room_id = %s), "
+                "EXISTS (SELECT FROM keqa.memory_runs WHERE room_id = %s AND run_id = %s), "
+                "set_config('statement_timeout', %s, true), set_config('keqa.room', %s, true), "
+                "set_config('keqa.graph', %s, true), set_config('keqa.run', %s, true)",
+                (room, room, run, str(timeout_ms), room, graph, "" if run is None else str(run))).fetchone()
         except psycopg.Error as err:
-            raise KeqaError(f"cannot run programs as {READER_ROLE}: {_first_line(err)}",
-                            hint="apply keqa's migrations (keqa db migrate); a user who is no superuser must "
-                                 f"be a member of {READER_ROLE}") from None
-        cur.execute("SELECT set_config('statement_timeout', %s, true), set_config('keqa.room', %s, true), "
-                    "set_config('keqa.graph', %s, true), set_config('keqa.run', %s, true)",
-                    (str(timeout_ms), room, graph, "" if run is None else str(run)))
+            raise KeqaError(f"cannot run programs as {SANDBOX_ROLE}: {_first_line(err)}", hint=_sandbox_hint()) from None
+        if not found[0]:
+            raise BadInput(f"unknown room {room}", hint="keqa scenes load puts rooms into the database")
+        if graph == "memory" and not found[1]:
+            raise BadInput(f"unknown run {run} of room {room}")
         try:
-            cur.execute(sql)  # no parameters: psycopg sends the text as it is
+            # The extended protocol (binary results force it): PostgreSQL takes the text as one
+            # statement and refuses a second; no parameters, so psycopg sends the text as it is.
+            cur.execute(sql, binary=True)
             columns = [c.name for c in cur.description or []]
             return columns, cur.fetchall()
         except psycopg.errors.QueryCanceled as err:
