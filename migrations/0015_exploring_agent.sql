@@ -1,6 +1,6 @@
 -- The exploring agent (keqa.agent): the role a policy decides as, the steps policies decided (so a
 -- stopped run resumes them), and the episodes evaluations record before they score them.
--- depends: 0012_memory_segments
+-- depends: 0014_sandbox_login
 
 -- A policy's step runs as keqa_agent (SET LOCAL ROLE): it reads what an agent has, its memory and
 -- the knowledge it may use, and nothing of the ground truth (scene_objects, scene_relations, the
