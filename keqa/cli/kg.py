@@ -185,13 +185,9 @@ def curate_propose(out: Path = typer.Option(..., "--out", "-o", help="The TSV to
     """Write the candidate clauses the rules propose from the imported graph, as review rows."""
     from keqa.kg import curate
 
-    if out.exists() and out.is_dir():
-        raise BadInput(f"{out} is a folder", hint="name a file, e.g. candidates.tsv")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.touch()
-    except OSError as err:
-        raise BadInput(f"cannot write {out}: {err.strerror}") from None
+    from keqa.paths import writable_file
+
+    writable_file(out, "--out")
     from keqa.scenes.loader import load_facts
 
     ensure_schema()
