@@ -103,7 +103,8 @@ def test_a_training_question_said_anew_keeps_its_program(db_url, room, augmenter
 
 
 def test_the_dataset_grammar_says_groups_as_it_always_has():
-    """The forms that joining groups gained for augmentation leave the dataset's words as they were."""
+    """The forms that joining groups gained for augmentation leave the dataset's words as they were
+    (a union of three, or of filters that say more than a noun, takes a comma before "or")."""
     import random
 
     from keqa.dataset.grammar import load_grammar
@@ -111,7 +112,8 @@ def test_the_dataset_grammar_says_groups_as_it_always_has():
 
     r = Renderer(load_grammar(), {"Apple": "apple", "Knife": "knife", "Mug": "mug"})
     union = Group((Filter("Apple"), Filter("Knife"), Filter("Mug")), "or")
-    assert r.group_np(union, random.Random(0), True)[0] == "apples, knives or mugs"
+    assert r.group_np(union, random.Random(0), True)[0] == "apples, knives, or mugs"
+    assert r.group_np(Group((Filter("Apple"), Filter("Knife")), "or"), random.Random(0), True)[0] == "apples or knives"
     both = Group((Filter(CUT), Filter(None, "in", "Mug")), "and")
     text = r.group_np(both, random.Random(0), True)[0]
     assert re.fullmatch(r"(objects|things|items) that .+ cut food and are (in|inside) (a|the) mug", text), text
