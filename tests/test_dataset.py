@@ -129,9 +129,13 @@ def test_same_seed_same_bytes_with_any_number_of_workers(rooms, keqa_jsonl, tmp_
     gen.generate("keqa", rooms, workers=2, seed=7, out=again, progress=False)  # leave seed 7 in the database
 
 
-def test_extension_groups_have_two_or_three_filters(rooms, tmp_path):
+def test_extension_groups_have_two_or_three_filters(db_url, rooms, tmp_path):
+    # The Extension's groups over the curated graph's few clauses need more rooms to balance than
+    # the K-EQA subset: twice the variants of the same FloorPlans.
+    load_rooms(db_url, FLOORPLANS, 2 * VARIANTS)
+    more = [f"FloorPlan{fp}_v{v}" for fp in FLOORPLANS for v in range(2 * VARIANTS)]
     out = tmp_path / "extension.jsonl"
-    gen.generate("extension", rooms, workers=2, seed=7, out=out, progress=False)
+    gen.generate("extension", more, workers=2, seed=7, out=out, progress=False)
     rows = lines(out)
     sizes = set()
     for r in rows:
