@@ -162,7 +162,7 @@ def test_a_failed_import_keeps_the_old_graph(small_url):
         bad = [RawEdge("/c/en/knife", "/r/UsedFor", "/c/en/cut_food", "rdf"),
                RawEdge("/c/en/knife", "/r/NotARelation", "/c/en/spoon", "rdf")]
         with pytest.raises(psycopg.errors.ForeignKeyViolation):
-            importer.import_graph(conn, bad, progress=False)
+            importer.import_graph(conn, bad, progress=False, replace=True)   # past the too-small guard
         conn.rollback()
         assert counts(conn) == before
 
