@@ -699,9 +699,9 @@ def a_small_room_answers(url: str) -> None:
         assert conn.execute("SELECT count(*) FROM keqa.scene_objects WHERE category = 'Apple'").fetchone() == (2,)
 
 
-def test_a_user_who_is_no_superuser_needs_membership_in_the_reader_role(db_url):
+def test_a_user_who_is_no_superuser_needs_membership_in_the_reader_and_agent_roles(db_url):
     """On PostgreSQL 16 and later only an administrator can make a user a member of a role someone
-    else created: the migration says so, and once granted, the user runs programs."""
+    else created: each migration that needs one says so, and once granted, the user runs programs."""
     from keqa.db import migrate
 
     role, database = "keqa_executor_user", "keqa_executor_user"
@@ -712,7 +712,12 @@ def test_a_user_who_is_no_superuser_needs_membership_in_the_reader_role(db_url):
             migrate.migrate(url)
         with psycopg.connect(db_url, autocommit=True) as c:
             c.execute(f"GRANT keqa_reader TO {role}")
-        assert migrate.migrate(url)[0] == "0008_reader_role"     # and the steps after it
+        with pytest.raises(KeqaError, match=r"no member of it and may not grant it: ask an administrator to run "
+                                            r"GRANT keqa_agent TO keqa_executor_user"):
+            migrate.migrate(url)                                  # steps 0008 to 0014 stay done
+        with psycopg.connect(db_url, autocommit=True) as c:
+            c.execute(f"GRANT keqa_agent TO {role}")
+        assert migrate.migrate(url)[0] == "0015_exploring_agent"  # and the steps after it
         a_small_room_answers(url)
     finally:
         drop_owner(db_url, role, database)
