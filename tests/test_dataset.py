@@ -96,6 +96,18 @@ def test_programs_quote_the_question(keqa_jsonl):
                 assert phrase.lower() in text, (phrase, r["question"])
 
 
+def test_a_relation_to_an_object_the_room_lacks_is_only_counted(db_url, keqa_jsonl):
+    rows = lines(keqa_jsonl)
+    lacking = set()
+    with psycopg.connect(db_url) as conn:
+        for r in rows:
+            conn.execute("SELECT set_config('keqa.room', %s, false)", (r["room"],))
+            for target in re.findall(r"'(?:in|on|above|below|near)', keqa\.objects_named\('([^']*)'\)", r["answer_sql"]):
+                if conn.execute("SELECT cardinality(keqa.objects_named(%s))", (target,)).fetchone()[0] == 0:
+                    lacking.add(r["type"])
+    assert lacking == {"counting"}
+
+
 @pytest.mark.parametrize("relation, phrase, reads_well", [
     ("IsA", "herb", True), ("IsA", "musical instrument", True),
     ("IsA", "useful", False), ("IsA", "frequently", False), ("IsA", "db context", False),  # cn100k's noise

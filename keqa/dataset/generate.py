@@ -101,9 +101,10 @@ def build_context(conn, subset: str, seed: int) -> Context:
 
 def _valid(q: Question, answer, room: RoomGraph) -> bool:
     """An answer of the paper's ranges, to a question a person would ask in this room: a relation
-    to an object the room does not hold only where "no" or "none" answers it as a person would
-    (Existence, Counting), never in a comparison or a list."""
-    if q.qtype in ("comparing", "enumerating") and any(room.count(f.target) == 0 for f in q.filters() if f.target):
+    to an object the room does not hold only in Counting, where "none" answers it as a person would.
+    Not in Existence either: such a target always reads "a X" and always answers "no", so the article
+    alone would tell the answer (bench/bench_blind.py)."""
+    if q.qtype != "counting" and any(room.count(f.target) == 0 for f in q.filters() if f.target):
         return False
     if q.qtype == "counting":
         return answer <= 4
