@@ -134,10 +134,14 @@ def test_the_grammar_refuses_what_no_program_has():
 
 
 def test_the_model_copies_a_phrase_it_never_saw(synth):
-    """The pointer copies unseen words: "store binary information" is no training phrase."""
-    p = synth.one("How many things that are used to store binary information are there in the room?")
-    assert "keqa.objects_with('UsedFor', 'store binary information', 1)" in p.answer_sql
-    assert "categories_with('UsedFor', 'store binary information', 1)" in p.plan_sql
+    """The pointer copies unseen words: "tune a guitar" is in no training question and no
+    phrase augmentation puts in (the review's clauses)."""
+    from keqa.synth.augment import reviewed_phrases
+
+    assert all("guitar" not in phrase for phrases in reviewed_phrases().values() for phrase in phrases)
+    p = synth.one("How many things that are used to tune a guitar are there in the room?")
+    assert "keqa.objects_with('UsedFor', 'tune a guitar', 1)" in p.answer_sql
+    assert "categories_with('UsedFor', 'tune a guitar', 1)" in p.plan_sql
 
 
 def test_beam_search_of_width_one_is_greedy_decoding_and_wider_beams_give_programs(synth):

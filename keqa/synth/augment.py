@@ -6,6 +6,11 @@ would use to cut food?" makes it copy frame words into the phrase. Augmentation 
 question's program back into its syntax tree, says the tree again with the wider forms of
 paraphrase.toml (the dataset's renderer, another grammar), and writes the program of the new
 words, so that question and program agree exactly as the dataset's do.
+
+The curated graph asks about few clauses (keqa/kg/curated), so a model trained on its phrases
+alone learns them by heart and cannot copy one it never saw; augmentation also puts in the
+phrases of every clause the review read, kept or dropped (they are English a person says, even
+where they answer nothing), so the pointer learns to copy whatever stands in a clause's place.
 """
 
 from __future__ import annotations
@@ -20,15 +25,27 @@ from keqa.dataset import programs
 from keqa.dataset.grammar import Grammar, load_grammar
 from keqa.dataset.render import Renderer
 from keqa.dataset.trees import Filter, Group, Knowledge, Question
+from keqa.kg.curate import read_clauses
 from keqa.synth.actions import Decoded, program_tree, target_of
 
 PARAPHRASES = Path(__file__).parent / "paraphrase.toml"
 PRONOUNS = {"anything": "things", "something": "things"}   # generic heads that take no article
+OTHER_PHRASE = 0.5      # of the knowledge clauses said again, those given another reviewed phrase
 
 
 @lru_cache(maxsize=1)
 def _paraphrases() -> dict:
     return tomllib.loads(PARAPHRASES.read_text())
+
+
+@lru_cache(maxsize=1)
+def reviewed_phrases() -> dict[str, tuple[str, ...]]:
+    """Relation -> the phrases of the review's clauses (keqa/kg/curated/clauses.tsv), kept or dropped."""
+    phrases: dict[str, set[str]] = {}
+    for c in read_clauses():
+        if c.phrase:
+            phrases.setdefault(c.relation, set()).add(c.phrase)
+    return {r: tuple(sorted(p)) for r, p in phrases.items()}
 
 
 @lru_cache(maxsize=1)
@@ -64,6 +81,7 @@ class Augmenter:
     def __init__(self, labels: dict[str, str]):
         self.renderer = _Renderer(paraphrase_grammar(), labels)
         self.fillers = _paraphrases()["fillers"]
+        self.phrases = reviewed_phrases()
         # The words a program quotes for a category, singular and plural ('knife', 'knives',
         # 'bread' for "loaves of bread"), back to the category.
         self.categories = {}
@@ -71,8 +89,9 @@ class Augmenter:
             for plural in (False, True):
                 self.categories.setdefault(self.renderer.noun(category, plural)[1].lower(), category)
 
-    def _category_tree(self, q: Question) -> Question | None:
-        """The tree with categories where the program has a category's words; None if one is unknown."""
+    def _category_tree(self, q: Question, rng: random.Random) -> Question | None:
+        """The tree with categories where the program has a category's words, and some knowledge
+        clauses with another reviewed phrase of their relation; None if a category is unknown."""
         groups = []
         for g in q.groups:
             filters = []
@@ -80,6 +99,8 @@ class Augmenter:
                 head, target = f.head, f.target
                 if isinstance(head, str):
                     head = self.categories.get(head.lower())
+                elif isinstance(head, Knowledge) and head.relation in self.phrases and rng.random() < OTHER_PHRASE:
+                    head = dataclasses.replace(head, phrase=rng.choice(self.phrases[head.relation]))
                 if target is not None:
                     target = self.categories.get(target.lower())
                 if (isinstance(f.head, str) and head is None) or (f.target is not None and target is None):
@@ -92,7 +113,7 @@ class Augmenter:
         """Another question with the program of (tokens, decoded), and its target; None when the
         program names a word that is no category's."""
         q, _ = program_tree(decoded, tokens)
-        tree = self._category_tree(q)
+        tree = self._category_tree(q, rng)
         if tree is None:
             return None
         text, words = self.renderer.question(tree, rng)
