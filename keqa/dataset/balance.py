@@ -231,18 +231,19 @@ def _fill_group(rooms, group, complete, unit_types, rooms_with, copies, limit, p
             rng.shuffle(spare)
             spare.sort(key=lambda u: copies.get(u, 0) - limit[u])
             feature = (unit_features or {}).get
+            still_short = 0
             for unit_short, missing in sorted(lacking.items()):
-                # a unit of the short one's features first, so that the mix holds
-                for unit in sorted(spare, key=lambda u: feature(u) != feature(unit_short)):
+                # units of the short one's features first, so that the mix holds
+                alike = [u for u in spare if feature(u) == feature(unit_short)]
+                for unit in alike + [u for u in spare if feature(u) != feature(unit_short)]:
                     if missing == 0:
                         break
                     if copies.get(unit, 0) < limit[unit]:
                         copies[unit] = copies.get(unit, 0) + 1
                         missing -= 1
-                lacking[unit_short] = missing
-            lacking = sum(lacking.values())
-            if lacking:
-                raise _cannot(f"{qtype} questions in the {group} rooms ({lacking} short)")
+                still_short += missing
+            if still_short:
+                raise _cannot(f"{qtype} questions in the {group} rooms ({still_short} short)")
     raise _cannot(f"the {group} rooms: room filling did not converge")
 
 
