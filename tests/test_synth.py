@@ -210,6 +210,38 @@ def test_canonical_questions_of_the_robustness_set_get_their_programs(synth, pat
     assert not [r["canonical"] for r, p in zip(rows, read) if isinstance(p, BadInput)]
 
 
+EVERYDAY = Path(__file__).parent / "data" / "paraphrases_everyday.jsonl"
+
+
+def test_the_everyday_set_is_what_issue_15_asks_for():
+    """Everyday questions written by someone who saw no grammar, frame or other set: at least 200,
+    all four types of both subsets, each with the program its writer intended and the answer the
+    writer worked out by hand from the room before running it."""
+    rows = robustness_rows(EVERYDAY)
+    assert len(rows) >= 200 and len({r["paraphrase"] for r in rows}) == len(rows)
+    assert {(r["subset"], r["type"]) for r in rows} == {
+        (s, t) for s in ("keqa", "extension") for t in ("existence", "counting", "comparing", "enumerating")}
+    assert all(r["program"].startswith("SELECT ") and r["answer"] == r["by_hand"] for r in rows)
+
+
+@pytest.fixture(scope="module")
+def everyday_rooms(db_url):
+    rooms = {r["room"] for r in robustness_rows(EVERYDAY)}
+    floorplans = sorted({int(r.split("_v")[0].removeprefix("FloorPlan")) for r in rooms})
+    load_rooms(db_url, floorplans, 50, only=rooms)
+    return rooms
+
+
+def test_the_everyday_programs_give_their_answers_on_the_rooms(db_url, everyday_rooms):
+    from keqa.answer import same
+    from keqa.synth.executor import run_answer
+
+    with psycopg.connect(db_url) as conn:
+        for r in robustness_rows(EVERYDAY):
+            got = run_answer(conn, r["program"], r["room"])
+            assert same(got, r["answer"]), (r["paraphrase"], r["program"], got, r["answer"])
+
+
 # -- keqa ask on a real room ------------------------------------------------------------------
 
 def count(db_url, room, category) -> int:

@@ -49,13 +49,15 @@ def synth(
         console.print(table)
 
 
-ROBUSTNESS_SETS = [Path("tests/data/paraphrases.jsonl"), Path("tests/data/paraphrases_blind.jsonl")]
+ROBUSTNESS_SETS = [Path("tests/data/paraphrases.jsonl"), Path("tests/data/paraphrases_blind.jsonl"),
+                   Path("tests/data/paraphrases_everyday.jsonl")]
 
 
 @app.command()
 def paraphrases(
-    paths: list[Path] = typer.Argument(None, help="JSONL files of room, subset, type, canonical, paraphrase, "
-                                       "answer (default: the two hand-written sets in tests/data)."),
+    paths: list[Path] = typer.Argument(None, help="JSONL files of room, type, paraphrase, answer (and canonical, "
+                                       "or the intended program) (default: the three hand-written sets in "
+                                       "tests/data)."),
     beam: int = typer.Option(None, "--beam", min=1, max=16, help="Beam width of the grammar-guided search "
                              "(1: greedy; default: keqa's)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -75,13 +77,13 @@ def paraphrases(
         print(json.dumps(reports, indent=2))
         return
     for path, report in reports.items():
-        agree = report["agree"]
+        agree, refused = report["agree"], report["refused"]
         console.print(f"{path}: {report['questions']} rephrased questions answered as their canonical ones: "
-                      f"{agree['all']:.1f}% (" + ", ".join(f"{t} {agree.get(t, 0):.1f}%" for t in QUESTION_TYPES) + ")",
-                      highlight=False)
+                      f"{agree['all']:.1f}% (" + ", ".join(f"{t} {agree.get(t, 0):.1f}%" for t in QUESTION_TYPES)
+                      + f"); refused {refused['all']:.1f}%", highlight=False)
         for miss in report["misses"]:
-            console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim](canonical: {miss['canonical']})[/dim]",
-                          highlight=False)
+            why = f"refused: {miss['refused']}" if miss["refused"] else f"canonical: {miss['canonical']}"
+            console.print(f"  [dim]missed:[/dim] {miss['paraphrase']}  [dim]({why})[/dim]", highlight=False)
 
 
 @app.command()

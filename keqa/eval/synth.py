@@ -154,19 +154,25 @@ def read_robustness_set(path) -> list[dict]:
 
 
 def paraphrases(conn, path, beam: int | None = None) -> dict:
-    """A hand-written robustness set: does each rephrasing get its canonical question's answer?"""
+    """A hand-written robustness set: does each rephrasing get its canonical question's answer (a
+    row's ``answer``, what its intended ``program`` gives where it has one)? Refusals (the question
+    could not be read) are counted apart from wrong answers."""
     rows = read_robustness_set(path)
     synth = Synthesizer.load("pointer", beam=beam or BEAM)
     said = synth.programs([r["paraphrase"] for r in rows])
-    by_type: dict[str, list[bool]] = defaultdict(list)
+    agree: dict[str, list[bool]] = defaultdict(list)
+    refused: dict[str, list[bool]] = defaultdict(list)
     misses = []
     for r, p in zip(rows, said):
         ok = False
         if not isinstance(p, BadInput):
             ran, value = _answer(conn, p.answer_sql, r["room"])
-            ok = ran and same(value, r["answer"])
-        by_type[r["type"]].append(ok)
+            ok = p.answer_sql == r.get("program") or (ran and same(value, r["answer"]))
+        agree[r["type"]].append(ok)
+        refused[r["type"]].append(isinstance(p, BadInput))
         if not ok:
-            misses.append({"paraphrase": r["paraphrase"], "canonical": r["canonical"],
-                           "program": None if isinstance(p, BadInput) else p.answer_sql})
-    return {"questions": len(rows), "agree": _scores({t: by_type[t] for t in QUESTION_TYPES}), "misses": misses}
+            misses.append({"paraphrase": r["paraphrase"], "canonical": r.get("canonical"),
+                           "program": None if isinstance(p, BadInput) else p.answer_sql,
+                           "refused": str(p) if isinstance(p, BadInput) else None})
+    return {"questions": len(rows), "agree": _scores({t: agree[t] for t in QUESTION_TYPES}),
+            "refused": _scores({t: refused[t] for t in QUESTION_TYPES}), "misses": misses}
