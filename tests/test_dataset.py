@@ -96,16 +96,29 @@ def test_programs_quote_the_question(keqa_jsonl):
                 assert phrase.lower() in text, (phrase, r["question"])
 
 
+def relation_targets(conn, row) -> list[int]:
+    """How many objects of each relation target of a question the room holds."""
+    conn.execute("SELECT set_config('keqa.room', %s, false)", (row["room"],))
+    return [conn.execute("SELECT cardinality(keqa.objects_named(%s))", (target,)).fetchone()[0]
+            for target in re.findall(r"'(?:in|on|above|below|near)', keqa\.objects_named\('([^']*)'\)", row["answer_sql"])]
+
+
 def test_a_relation_to_an_object_the_room_lacks_is_only_counted(db_url, keqa_jsonl):
-    rows = lines(keqa_jsonl)
-    lacking = set()
     with psycopg.connect(db_url) as conn:
-        for r in rows:
-            conn.execute("SELECT set_config('keqa.room', %s, false)", (r["room"],))
-            for target in re.findall(r"'(?:in|on|above|below|near)', keqa\.objects_named\('([^']*)'\)", r["answer_sql"]):
-                if conn.execute("SELECT cardinality(keqa.objects_named(%s))", (target,)).fetchone()[0] == 0:
-                    lacking.add(r["type"])
+        lacking = {r["type"] for r in lines(keqa_jsonl) if 0 in relation_targets(conn, r)}
     assert lacking == {"counting"}
+
+
+def test_the_articles_tell_nothing_of_the_answer(db_url, keqa_jsonl):
+    """"the X" of the room's one X, "a X" otherwise: per type and articles, answers are uniform."""
+    groups: dict = {}
+    with psycopg.connect(db_url) as conn:
+        for r in lines(keqa_jsonl):
+            articles = tuple("the" if n == 1 else "a" for n in relation_targets(conn, r))
+            answers = groups.setdefault((r["split"], r["type"], articles), {})
+            answers[r["tag"].rsplit("_", 1)[1]] = answers.get(r["tag"].rsplit("_", 1)[1], 0) + 1
+    for key, answers in groups.items():
+        assert set(answers) == set(ANSWER_CLASSES[key[1]]) and len(set(answers.values())) == 1, (key, answers)
 
 
 @pytest.mark.parametrize("relation, phrase, reads_well", [

@@ -30,7 +30,7 @@ from keqa.dataset import balance, programs
 from keqa.dataset.evaluate import Evaluator, RoomGraph
 from keqa.dataset.grammar import load_grammar
 from keqa.dataset.knowledge import load_knowledge
-from keqa.dataset.render import Renderer
+from keqa.dataset.render import Renderer, article_signature
 from keqa.dataset.rooms import ROOM_TYPES, load_rooms, room_ids, room_type_vocabularies
 from keqa.dataset.sample import TreeSampler
 from keqa.dataset.trees import (QUESTION_TYPES, SUBSETS, Knowledge, Question, answer_class, language_features,
@@ -124,8 +124,9 @@ def _init_worker(context: Context, url: str) -> None:
     os.environ["KEQA_DATABASE_URL"] = url
 
 
-def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, str]]]:
-    """(room, split, room type, {tree id: answer class}) for the trees each room evaluates."""
+def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, tuple[str, str]]]]:
+    """(room, split, room type, {tree id: (answer class, article signature)}) for the trees each
+    room evaluates."""
     ctx = _context
     evaluator = Evaluator(ctx.knowledge)
     with connect() as conn:
@@ -133,14 +134,15 @@ def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, st
     out = []
     for room in rooms:
         rng = random.Random(f"{ctx.seed}/{ctx.subset}/{room.room_id}")
-        found: dict[int, str] = {}
+        found: dict[int, tuple[str, str]] = {}
+        counts = room.counts()
         for qtype in QUESTION_TYPES:
             pool = ctx.pools[room.room_type][qtype]
             for tree in rng.sample(pool, min(CANDIDATES_PER_TYPE, len(pool))):
                 q = ctx.trees[tree]
                 answer = evaluator.answer(q, room)
                 if _valid(q, answer, room):
-                    found[tree] = answer_class(q, answer)
+                    found[tree] = (answer_class(q, answer), article_signature(q, counts))
         out.append((room.room_id, room.split, room.room_type, found))
     return out
 
@@ -190,28 +192,45 @@ def _questions(batch: list[tuple[str, list[int]]]) -> list[dict]:
 
 # -- the parent ---------------------------------------------------------------------------------
 
-def _balance(context: Context, part: list[tuple[str, str, dict[int, str]]], seed: str,
+def _balance(context: Context, part: list[tuple[str, str, dict[int, tuple[str, str]]]], seed: str,
              mix: dict[str, dict[str, float]]):
-    """Balance per tree, its copies shared out over language features by ``mix``; where the rooms
-    are too few for that, per sub-tag signature."""
-    tree_types = {i: q.qtype for i, q in enumerate(context.trees)}
+    """Balance per (tree, article signature), its copies shared out over language features by
+    ``mix``; where the rooms are too few for that, per (sub-tag signature, article signature), and
+    on fewer still per sub-tag signature (the paper's unit)."""
     tree_groups = {i: room_type for room_type, pools in context.pools.items()
                    for ids in pools.values() for i in ids}
     room_groups = [room_type for _, room_type, _ in part]
-    by_tree = [[(tree, cls, tree) for tree, cls in sorted(c.items())] for _, _, c in part]
-    tree_features = {i: balance.features(q) for i, q in enumerate(context.trees)}
+
+    def by(unit_key):
+        """The rooms' candidates with units numbered by ``unit_key(tree, articles)``, and a tree of each unit."""
+        units: dict = {}
+        tree_of: dict[int, int] = {}
+        candidates = []
+        for _, _, c in part:
+            candidates.append([])
+            for tree, (cls, articles) in sorted(c.items()):
+                unit = units.setdefault(unit_key(tree, articles), len(units))
+                tree_of.setdefault(unit, tree)
+                candidates[-1].append((unit, cls, tree))
+        types = {u: context.trees[t].qtype for u, t in tree_of.items()}
+        groups = {u: tree_groups[t] for u, t in tree_of.items()}
+        return candidates, types, groups, tree_of
+
+    def subtag(tree):
+        return f"{tree_groups[tree]}|{signature(context.trees[tree])}"
+
+    candidates, types, groups, tree_of = by(lambda tree, articles: (tree, articles))
     try:
-        return balance.select(by_tree, tree_types, tree_groups, room_groups, QUESTIONS_PER_ROOM, seed,
-                              tree_features, mix), "tree"
+        return balance.select(candidates, types, groups, room_groups, QUESTIONS_PER_ROOM, seed,
+                              {u: balance.features(context.trees[t]) for u, t in tree_of.items()}, mix), "tree"
     except KeqaError:
         pass
-    signatures: dict[str, int] = {}
-    unit_of = {i: signatures.setdefault(f"{tree_groups[i]}|{signature(q)}", len(signatures))
-               for i, q in enumerate(context.trees)}
-    unit_types = {u: sig.split("|")[1] for sig, u in signatures.items()}
-    unit_groups = {u: sig.split("|")[0] for sig, u in signatures.items()}
-    by_subtag = [[(unit_of[tree], cls, tree) for tree, cls in sorted(c.items())] for _, _, c in part]
-    return balance.select(by_subtag, unit_types, unit_groups, room_groups, QUESTIONS_PER_ROOM, seed), "subtag"
+    try:
+        return balance.select(*by(lambda tree, articles: (subtag(tree), articles))[:3], room_groups,
+                              QUESTIONS_PER_ROOM, seed), "subtag"
+    except KeqaError:
+        pass
+    return balance.select(*by(lambda tree, articles: subtag(tree))[:3], room_groups, QUESTIONS_PER_ROOM, seed), "subtag"
 
 
 def signature(q: Question) -> str:

@@ -19,6 +19,18 @@ from keqa.dataset.trees import Filter, Group, Knowledge, Question
 _PLACEHOLDER = re.compile(r"\{([a-z0-9]+(?::[a-z]+)?)\}")
 
 
+def target_article(category: str, counts: dict[str, int]) -> str:
+    """A relation's target in a room (``counts``: category -> objects): "the" where the room has
+    exactly one object of the category, "a" otherwise."""
+    return "the" if counts.get(category, 0) == 1 else "a"
+
+
+def article_signature(q: Question, counts: dict[str, int]) -> str:
+    """The articles a question's relation targets take in a room ("the a"). Balancing splits its
+    units by them, so that "the" or "a" tells nothing of the answer."""
+    return " ".join(target_article(f.target, counts) for f in q.filters() if f.target)
+
+
 def fill(template: str, values: dict[str, str]) -> str:
     """Replace {name} and {name:form} placeholders (str.format would read ':form' as a format spec)."""
     return _PLACEHOLDER.sub(lambda m: values[m.group(1)], template)
@@ -84,10 +96,7 @@ class Renderer:
         """("near the sink", "sink"): "the" where the room (``counts``: category -> objects) has
         exactly one object of the target's category, "a" otherwise; drawn where it is not known."""
         target, quoted = self.noun(f.target, plural=False)
-        if counts is None:
-            article = rng.choice(self.grammar.target_articles)
-        else:
-            article = "the" if counts.get(f.target, 0) == 1 else "a"
+        article = rng.choice(self.grammar.target_articles) if counts is None else target_article(f.target, counts)
         if article == "the":
             said = f"the {target}"
         else:   # a noun that is plural already takes no "a" ("near blinds")
