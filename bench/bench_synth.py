@@ -20,10 +20,13 @@ import sys
 import time
 
 from keqa.db import connect
+from keqa.errors import BadInput
 from keqa.synth import executor
 from keqa.synth.synthesizer import Synthesizer, check_words
 from keqa.synth.train import load_examples
 from latency import summary  # bench/latency.py, beside this script
+
+FLOOR_SQL = "SELECT count(*) FROM keqa.scene_graph_relations WHERE relation = 'near'"
 
 
 def main() -> None:
@@ -36,13 +39,24 @@ def main() -> None:
         examples = load_examples(conn, "test")
     sample = random.Random(args.seed).sample(examples, min(args.questions, len(examples)))
     synth = Synthesizer.load("pointer")
-    synth.one(sample[0].question)  # warm-up
+    synth.programs([sample[0].question])  # warm-up
 
-    inference, sql, raw, programs = [], [], [], []
-    for e in sample:
-        t = time.perf_counter()
-        programs.append(synth.one(e.question))
-        inference.append((time.perf_counter() - t) * 1000)
+    inference, sql, raw, floor, programs, answered = [], [], [], [], [], []
+    with connect() as conn:
+        for e in sample:
+            t = time.perf_counter()
+            p = synth.programs([e.question])[0]
+            inference.append((time.perf_counter() - t) * 1000)
+            try:   # a question keqa refuses (a word it cannot read or link) has no program to run
+                if isinstance(p, BadInput):
+                    raise p
+                check_words(conn, p.answer_sql)
+            except BadInput:
+                continue
+            answered.append(e)
+            programs.append(p)
+    refused = len(sample) - len(answered)
+    sample = answered
     right = 0
     with connect() as conn:
         for e, p in zip(sample, programs):
@@ -55,6 +69,9 @@ def main() -> None:
             t = time.perf_counter()
             conn.execute(p.answer_sql).fetchone()
             raw.append((time.perf_counter() - t) * 1000)
+            t = time.perf_counter()      # PostgreSQL's floor beside it: one indexed read of the room's graph
+            conn.execute(FLOOR_SQL).fetchone()
+            floor.append((time.perf_counter() - t) * 1000)
         conn.rollback()
 
     e = sample[0]
@@ -74,19 +91,22 @@ def main() -> None:
             warm.append((time.perf_counter() - t) * 1000)
 
     figures = {
-        "questions": len(sample), "answered_right": right,
+        "questions": len(sample) + refused, "refused": refused, "answered_right": right,
         "model_inference": summary(inference), "answer_sql_on_postgres": summary(raw),
+        "floor_near_pairs": summary(floor),
         "answer_sql_through_executor": summary(sql),
         "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": summary(warm),
     }
     if args.json:
         print(json.dumps(figures, indent=2))
         return
-    print(f"{len(sample)} test questions (seed {args.seed}), {right} answered right on the ground-truth graphs")
+    print(f"{figures['questions']} test questions (seed {args.seed}): {refused} refused (words keqa cannot read or link), {right} of "
+          f"the {len(sample)} others answered right on the ground-truth graphs")
     print(f"model inference per question: median {figures['model_inference']['median_ms']} ms, "
           f"p99 {figures['model_inference']['p99_ms']} ms (CPU, one question at a time)")
     print(f"answer SQL on PostgreSQL: median {figures['answer_sql_on_postgres']['median_ms']} ms, "
-          f"p99 {figures['answer_sql_on_postgres']['p99_ms']} ms")
+          f"p99 {figures['answer_sql_on_postgres']['p99_ms']} ms (PostgreSQL's floor beside it, a room's near-pair "
+          f"count: median {figures['floor_near_pairs']['median_ms']} ms)")
     print(f"answer SQL through the safe executor (check, read-only role, rollback): median "
           f"{figures['answer_sql_through_executor']['median_ms']} ms, p99 {figures['answer_sql_through_executor']['p99_ms']} ms")
     print(f"keqa ask end to end: cold {figures['ask_cold_s']} s (a new process), warm median "
