@@ -7,7 +7,7 @@
 
 -- '/r/UsedFor', 'UsedFor' or 'used for' -> '/r/UsedFor'.
 CREATE FUNCTION keqa.kg_relation(relation text) RETURNS text
-LANGUAGE sql STABLE STRICT PARALLEL SAFE AS $$
+LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT r.relation
       FROM keqa.kg_relations r
      WHERE r.relation = $1
@@ -67,19 +67,24 @@ $$;
 -- then by the entity the phrase links to. Each curated triplet is a type's own knowledge, as
 -- the review states it: the IsA chains that proposed it are already followed.
 CREATE FUNCTION keqa.curated_categories(relation text, phrase text) RETURNS SETOF text
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
+    -- the relation, the phrase's variants and the entity, each found once; then the entity's types
+    WITH q AS MATERIALIZED (
+        SELECT keqa.kg_relation($1) AS relation, keqa.normalize_phrase($2) AS norm,
+               ARRAY(SELECT keqa.phrase_variants($2)) AS variants
+    ), l AS MATERIALIZED (
+        SELECT q.relation, coalesce(
+            (SELECT k.entity FROM keqa.kg_curated_clauses k
+              WHERE k.verdict = 'keep' AND k.relation = q.relation AND k.phrase_norm = ANY (q.variants)
+              ORDER BY (k.phrase_norm = q.norm) DESC, k.entity LIMIT 1),
+            (SELECT k.entity FROM keqa.kg_curated_clauses k
+              WHERE k.verdict = 'keep' AND k.relation = q.relation
+                AND k.phrase_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(q.variants) AS v))
+              ORDER BY k.entity LIMIT 1),
+            keqa.word_to_knowledge_graph_entity($2)) AS entity
+          FROM q
+    )
     SELECT g.category
-      FROM keqa.knowledge_graph_curated g
-     WHERE g.relation = keqa.kg_relation($1)
-       AND g.entity = coalesce(
-           (SELECT k.entity FROM keqa.kg_curated_clauses k
-             WHERE k.verdict = 'keep' AND k.relation = keqa.kg_relation($1)
-               AND k.phrase_norm IN (SELECT keqa.phrase_variants($2))
-             ORDER BY (k.phrase_norm = keqa.normalize_phrase($2)) DESC, k.entity LIMIT 1),
-           (SELECT k.entity FROM keqa.kg_curated_clauses k
-             WHERE k.verdict = 'keep' AND k.relation = keqa.kg_relation($1)
-               AND k.phrase_key IN (SELECT keqa.phrase_key(v) FROM keqa.phrase_variants($2) AS v)
-             ORDER BY k.entity LIMIT 1),
-           keqa.word_to_knowledge_graph_entity($2))
+      FROM l JOIN keqa.knowledge_graph_curated g ON g.relation = l.relation AND g.entity = l.entity
      ORDER BY 1
 $$;

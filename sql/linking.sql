@@ -2,12 +2,15 @@
 -- "paper towel roll") to its ConceptNet entity or its AI2-THOR object category.
 -- Matching goes from strict to loose: the phrase or its singular, then the same word stems
 -- (PostgreSQL's english_stem), then trigram similarity. Nothing close enough gives NULL.
+-- A phrase's variants are made once per look-up and every step reads them. The look-ups keep
+-- generic plans (plan_cache_mode): planning them anew for every phrase cost more than running them.
 
 -- Lower case, ASCII letters and digits only, single spaces, no leading articles or determiners
 -- ("some of the pens" -> "pens").
--- The same on every server: no locale-dependent character classes.
+-- The same on every server: no locale-dependent character classes. Not STRICT (NULL gives NULL
+-- all the same), so PostgreSQL inlines it into its callers.
 CREATE FUNCTION keqa.normalize_phrase(phrase text) RETURNS text
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
     SELECT CASE WHEN length(phrase) > 200 THEN NULL ELSE nullif(
         regexp_replace(
             btrim(regexp_replace(
@@ -20,7 +23,7 @@ $$;
 -- The phrase and the singular forms its last word may have ("knives" -> "knife", "cookies" ->
 -- "cookie" or "cooky"). Callers keep the variants that exist in their vocabulary.
 CREATE FUNCTION keqa.phrase_variants(phrase text) RETURNS SETOF text
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE ROWS 4 AS $$
+LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE ROWS 4 SET plan_cache_mode = force_generic_plan AS $$
     WITH p AS (
         SELECT keqa.normalize_phrase(phrase) AS norm
     ), w AS (
@@ -48,7 +51,7 @@ $$;
 
 -- The stems of the words of a phrase, as english_stem gives them; a stop word stays itself.
 CREATE FUNCTION keqa.phrase_key(phrase text) RETURNS text
-LANGUAGE sql STABLE STRICT PARALLEL SAFE AS $$
+LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT string_agg(coalesce((ts_lexize('english_stem', word))[1], word), ' ' ORDER BY n)
       FROM regexp_split_to_table(keqa.normalize_phrase(phrase), ' ') WITH ORDINALITY AS t(word, n)
 $$;
@@ -57,23 +60,25 @@ $$;
 CREATE FUNCTION keqa.word_to_knowledge_graph_entity(phrase text) RETURNS text
 LANGUAGE plpgsql STABLE PARALLEL SAFE
 -- the trigram index then skips what could never pass the 0.6 test below
-SET pg_trgm.similarity_threshold = 0.6 AS $$
+SET pg_trgm.similarity_threshold = 0.6 SET plan_cache_mode = force_generic_plan AS $$
 DECLARE
-    norm  text := keqa.normalize_phrase(phrase);
-    found text;
+    norm     text := keqa.normalize_phrase(phrase);
+    variants text[];
+    found    text;
 BEGIN
     IF norm IS NULL THEN
         RETURN NULL;
     END IF;
+    variants := ARRAY(SELECT keqa.phrase_variants(norm));
     SELECT e.entity INTO found
       FROM keqa.kg_entities e
-     WHERE e.label IN (SELECT keqa.phrase_variants(norm))
+     WHERE e.label = ANY (variants)
      ORDER BY e.degree DESC, (e.label = norm) DESC, e.entity
      LIMIT 1;
     IF found IS NULL THEN
         SELECT e.entity INTO found
           FROM keqa.kg_entities e
-         WHERE e.match_key IN (SELECT keqa.phrase_key(v) FROM keqa.phrase_variants(norm) AS v)
+         WHERE e.match_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v))
          ORDER BY e.degree DESC, length(e.label), e.entity
          LIMIT 1;
     END IF;
@@ -93,25 +98,27 @@ $$;
 CREATE FUNCTION keqa.word_to_scene_object_category(phrase text) RETURNS text
 LANGUAGE plpgsql STABLE PARALLEL SAFE
 -- the trigram index then skips what could never pass the 0.6 test below
-SET pg_trgm.similarity_threshold = 0.6 AS $$
+SET pg_trgm.similarity_threshold = 0.6 SET plan_cache_mode = force_generic_plan AS $$
 DECLARE
-    norm    text := keqa.normalize_phrase(phrase);
-    found   text;
-    claimed boolean;
+    norm     text := keqa.normalize_phrase(phrase);
+    variants text[];
+    found    text;
+    claimed  boolean;
 BEGIN
     IF norm IS NULL THEN
         RETURN NULL;
     END IF;
+    variants := ARRAY(SELECT keqa.phrase_variants(norm));
     SELECT f.category INTO found
       FROM keqa.category_forms f
-     WHERE f.kind <> 'fallback' AND f.form IN (SELECT keqa.phrase_variants(norm))
+     WHERE f.kind <> 'fallback' AND f.form = ANY (variants)
      ORDER BY (f.form = norm) DESC, (f.kind = 'name') DESC, f.category
      LIMIT 1;
     IF found IS NULL THEN
         SELECT CASE WHEN count(DISTINCT f.category) = 1 THEN min(f.category) END, count(*) > 0
           INTO found, claimed
           FROM keqa.category_forms f
-         WHERE f.kind = 'fallback' AND f.form IN (SELECT keqa.phrase_variants(norm));
+         WHERE f.kind = 'fallback' AND f.form = ANY (variants);
         IF claimed AND found IS NULL THEN
             RETURN NULL;  -- a known word of several categories ("table"): no guess
         END IF;
@@ -120,7 +127,7 @@ BEGIN
         SELECT f.category INTO found
           FROM keqa.category_forms f
          WHERE f.kind <> 'fallback'
-           AND f.match_key IN (SELECT keqa.phrase_key(v) FROM keqa.phrase_variants(norm) AS v)
+           AND f.match_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v))
          ORDER BY (f.kind = 'name') DESC, f.category
          LIMIT 1;
     END IF;

@@ -4,19 +4,22 @@
 -- A session says which room it reads (SET keqa.room = 'FloorPlan28_v3'); keqa.scene_graph_objects
 -- and keqa.scene_graph_relations show that room's graph, so one program runs on any room.
 -- An object set is a sorted text[] of object ids. Phrases are as the question says them; the
--- word-linking functions turn them into categories and entities.
+-- word-linking functions turn them into categories and entities, once per call: a phrase is linked
+-- before the room's objects are read, never once per object. The functions that read tables keep
+-- generic plans (plan_cache_mode): each call brings new arrays and phrases, and planning the view
+-- anew for them cost several times what running it does.
 
 -- The objects of a category: "salt shakers" -> the ids of the room's SaltShaker objects.
 CREATE FUNCTION keqa.objects_named(phrase text) RETURNS text[]
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
-     WHERE o.category = keqa.word_to_scene_object_category($1)
+     WHERE o.category = (SELECT keqa.word_to_scene_object_category($1))
 $$;
 
 -- Every object of the room ("objects near a sink" starts from all of them).
 CREATE FUNCTION keqa.objects_all() RETURNS text[]
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}') FROM keqa.scene_graph_objects o
 $$;
 
@@ -24,7 +27,7 @@ $$;
 -- room's knives. Curated triplets are one edge each (a type's own knowledge, as reviewed), so
 -- any max_hops of 1 or more reads them all.
 CREATE FUNCTION keqa.objects_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
      WHERE $3 >= 1 AND o.category IN (SELECT keqa.curated_categories($1, $2))
@@ -33,7 +36,7 @@ $$;
 -- The objects of a set that stand in a scene relation (in, contain, on, holding, above, below,
 -- near) to at least one object of another set.
 CREATE FUNCTION keqa.objects_related(subjects text[], relation text, targets text[]) RETURNS text[]
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(DISTINCT r.subject_id ORDER BY r.subject_id), '{}')
       FROM keqa.scene_graph_relations r
      WHERE r.subject_id = ANY($1) AND r.relation = $2 AND r.object_id = ANY($3)
@@ -52,7 +55,7 @@ $$;
 -- An Enumerating answer: the categories of a set with their counts, by category name (bytewise,
 -- the same on every server).
 CREATE FUNCTION keqa.enumerate_objects(ids text[]) RETURNS jsonb
-LANGUAGE sql STABLE PARALLEL SAFE AS $$
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(jsonb_agg(jsonb_build_object('category', category, 'count', n) ORDER BY category COLLATE "C"), '[]')
       FROM (SELECT o.category, count(*)::integer AS n FROM keqa.scene_graph_objects o
              WHERE o.object_id = ANY($1) GROUP BY o.category) c

@@ -430,6 +430,26 @@ def test_a_program_runs_as_the_sandbox_read_only_in_the_room_under_the_timeout(s
     session.rollback()
 
 
+def function_calls(conn, sql: str) -> dict[str, int]:
+    """How often each function of keqa ran for one statement, by PostgreSQL's own function statistics."""
+    conn.execute("SET LOCAL track_functions = 'all'")
+    count = "SELECT funcname, calls FROM pg_stat_xact_user_functions WHERE schemaname = 'keqa'"
+    before = dict(conn.execute(count).fetchall())
+    conn.execute(sql).fetchall()
+    return {f: n - before.get(f, 0) for f, n in conn.execute(count).fetchall() if n > before.get(f, 0)}
+
+
+def test_a_program_links_each_phrase_once_not_once_per_object(conn):
+    """Issue 14.11: objects_named linked its phrase again for every object it read, and objects_with
+    looked its relation and the phrase's variants up several times."""
+    conn.execute("SELECT set_config('keqa.room', %s, true)", (ROOM,))
+    assert len(conn.execute("SELECT keqa.objects_named('cabinets')").fetchone()[0]) > 2
+    calls = function_calls(conn, "SELECT keqa.objects_named('cabinets')")
+    assert calls["word_to_scene_object_category"] == 1 and calls["phrase_variants"] == 1, calls
+    calls = function_calls(conn, "SELECT keqa.objects_with('UsedFor', 'cut food')")
+    assert calls["kg_relation"] == 1 and calls["phrase_variants"] == 1, calls
+
+
 def test_a_slow_program_is_stopped_at_the_timeout(session):
     slow = ("SELECT count(*) FROM keqa.knowledge_graph_relations "
             "WHERE keqa.word_to_knowledge_graph_entity(entity2) IS NULL")
