@@ -9,8 +9,7 @@ from __future__ import annotations
 import random
 import re
 from dataclasses import dataclass
-
-import inflect
+from functools import cached_property
 
 from keqa.dataset.grammar import Grammar
 from keqa.dataset.trees import Filter, Group, Knowledge, Question
@@ -36,7 +35,14 @@ class Renderer:
     def __init__(self, grammar: Grammar, labels: dict[str, str]):
         self.grammar = grammar
         self.labels = labels
-        self.inflect = inflect.engine()
+
+    @cached_property
+    def inflect(self):
+        # imported when words are first inflected: inflect takes seconds to import, and `keqa ask`
+        # reads this module's Words without rendering a question
+        import inflect
+
+        return inflect.engine()
 
     # -- words ---------------------------------------------------------------------------------
 
