@@ -73,6 +73,8 @@ CASES = [
     (["ask"], ["How many apples are there?", "--scene", "FloorPlan1_v0", "--beam", "0"], {}, 2, "--beam"),
     (["ask"], ["How many zorblax are near the sink?", "--scene", "FloorPlan1_v0"], DOWN, 2,
      "could not read the word 'zorblax'"),
+    (["serve"], [], BAD_HOME, 2, "is not a usable folder"),
+    (["serve"], [], DOWN, 3, "cannot connect to PostgreSQL"),
     (["train", "synth"], ["--model", "gpt"], DOWN, 2, "unknown model 'gpt'"),
     (["train", "synth"], ["--out", NO_FILE + ".pt"], DOWN, 2, "cannot write"),
     (["train", "synth"], ["--epochs", "0"], {}, 2, "--epochs"),

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 import re
+import socket
 import subprocess
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import psycopg
@@ -262,6 +265,65 @@ def test_a_question_carrying_sql_runs_nothing(db_url, room):
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
     with psycopg.connect(db_url) as conn:
         assert conn.execute("SELECT count(*) FROM keqa.scene_objects").fetchone()[0] == before
+
+
+@contextmanager
+def serving():
+    """`keqa serve` in the session's home, answering once it says so; stopped (SIGTERM) afterwards."""
+    from keqa.serve import socket_path
+
+    server = subprocess.Popen([*KEQA, "serve"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready = server.stdout.readline()
+        assert ready.startswith("keqa serves questions on"), (ready, server.stderr.read() if server.poll() else "")
+        yield server
+    finally:
+        server.terminate()
+        server.wait(timeout=60)
+    assert server.returncode == 0 and not socket_path().exists(), server.stderr.read()
+
+
+def imported(done) -> set[str]:
+    """The modules a `python -X importtime` run imported."""
+    return {line.rsplit("|", 1)[1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
+
+
+ASKED = [("How many apples are there?", "--json"), ("Is there a fridge in the room?", "--show-sql"),
+         ("What objects used to cut food are there in the room?",)]
+REFUSED = ["How many zorblax are near the sink?", "How many florbs are there?"]
+
+
+def test_ask_through_keqa_serve_answers_as_alone_without_loading_the_model(room):
+    """Issue 14.13: a cold `keqa ask` spent seconds importing torch and loading the model; with
+    `keqa serve` running it imports neither, and says exactly what it says alone, errors included."""
+    alone = [ask(q, "--scene", room, *flags) for q, *flags in ASKED]
+    refused = [ask(q, "--scene", room) for q in REFUSED] + [ask("How many apples are there?", "--scene", "FloorPlan999_v0")]
+    assert all(d.returncode == 0 for d in alone) and all(d.returncode == 2 for d in refused)
+    with serving():
+        served = [subprocess.run([sys.executable, "-X", "importtime", "-m", "keqa", "ask", q, "--scene", room, *flags],
+                                 capture_output=True, text=True) for q, *flags in ASKED]
+        again = [ask(q, "--scene", room) for q in REFUSED] + [ask("How many apples are there?", "--scene", "FloorPlan999_v0")]
+    assert [(d.returncode, d.stdout) for d in served] == [(0, d.stdout) for d in alone]
+    assert all("keqa.serve" in imported(d) and not imported(d) & {"torch", "psycopg"} for d in served)
+    assert [(d.returncode, d.stdout, d.stderr) for d in again] == [(2, "", d.stderr) for d in refused]
+
+
+def test_ask_works_alone_where_no_server_listens(room):
+    """A socket left by a server that is gone (killed) is no server: ask answers alone."""
+    from keqa.serve import socket_path
+
+    path = socket_path()
+    stale = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    stale.bind(str(path))
+    stale.close()
+    try:
+        done = ask("How many apples are there?", "--scene", room, "--json")
+        assert done.returncode == 0 and json.loads(done.stdout)["graph"] == "gt", done.stderr
+        with serving():   # a new server takes the stale socket's place
+            second = subprocess.run([*KEQA, "serve"], capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2 and second.stderr.startswith("error: a keqa server already serves"), second.stderr
+    finally:
+        path.unlink(missing_ok=True)
 
 
 def test_the_same_seed_trains_the_same_weights(augmenter):

@@ -9,7 +9,6 @@ from __future__ import annotations
 import signal
 import sys
 
-import psycopg
 import typer
 
 from keqa.errors import KeqaError
@@ -37,7 +36,8 @@ COMMANDS = {
     "db": ("db", "app", True), "kg": ("kg", "app", True), "scenes": ("scenes", "app", True),
     "data": ("data", "app", True), "dataset": ("dataset", "app", True), "train": ("train", "app", True),
     "eval": ("eval", "app", True), "memory": ("memory", "app", True), "scan": ("memory", "scan", False),
-    "env": ("env", "app", True), "ask": ("ask", "ask", False), "demo": ("demo", "demo", False),
+    "env": ("env", "app", True), "ask": ("ask", "ask", False), "serve": ("serve", "serve", False),
+    "demo": ("demo", "demo", False),
 }
 _registered: set[str] = set()
 
@@ -102,12 +102,6 @@ def main() -> None:
         raise SystemExit(130)
     except KeqaError as err:
         fail(str(err), err.exit_code)
-    except psycopg.OperationalError as err:   # the server went away, or refuses this connection
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        fail(f"database unavailable: {first}\n  hint: keqa db status says whether the server runs", 3)
-    except psycopg.Error as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        fail(f"database error: {first}")
     except KeyboardInterrupt:
         raise SystemExit(130)
     except BrokenPipeError:
@@ -117,3 +111,18 @@ def main() -> None:
         if err.filename is None:
             raise
         fail(f"cannot use {err.filename}: {err.strerror or err}\n  hint: check the path and its permissions", 2)
+    except Exception as err:
+        _database_error(err)
+
+
+def _database_error(err: Exception) -> None:
+    """A psycopg error no command turned into a KeqaError: one line; anything else is a bug, raised.
+    psycopg is looked up, not imported: a command that talked to no database raised none (and a
+    `keqa ask` answered by `keqa serve` never imports it)."""
+    psycopg = sys.modules.get("psycopg")
+    if psycopg is None or not isinstance(err, psycopg.Error):
+        raise err
+    first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    if isinstance(err, psycopg.OperationalError):   # the server went away, or refuses this connection
+        fail(f"database unavailable: {first}\n  hint: keqa db status says whether the server runs", 3)
+    fail(f"database error: {first}")

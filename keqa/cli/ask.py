@@ -7,7 +7,6 @@ import json
 import typer
 from rich.console import Console
 
-from keqa.db import connect
 from keqa.errors import BadInput
 
 console = Console()
@@ -31,28 +30,45 @@ def ask(
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="With --explore: at most this many frames."),
     seed: int = typer.Option(0, "--seed", help="With --explore: the planner's seed (the same seed, the same episode)."),
 ) -> None:
-    """Answer a question in a room: the model writes the programs, PostgreSQL runs them."""
+    """Answer a question in a room: the model writes the programs, PostgreSQL runs them.
+
+    A running `keqa serve` answers it, without loading the model again."""
     if explore or graph == "memory":
         return _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, policy, perception, run,
                               max_steps, seed)
-    from keqa.synth import executor
-    from keqa.synth.synthesizer import BEAM, Synthesizer, check_words
+    from keqa import serve
 
     if graph != "gt":
         raise BadInput(f"unknown graph {graph!r}", hint="the graph is gt or memory")
-    programs = Synthesizer.load("pointer", beam=beam or BEAM).one(question)
-    with connect() as conn:
-        check_words(conn, programs.answer_sql)
-        answer = executor.run_answer(conn, programs.answer_sql, scene, graph)
-        text = answer_text(conn, answer)
+    found = serve.request({"question": question, "scene": scene, "beam": beam})
+    if found is None:   # no server answers: load the model here
+        from keqa.db import connect
+        from keqa.synth.synthesizer import BEAM, Synthesizer
+
+        found = ground_truth_answer(Synthesizer.load("pointer", beam=beam or BEAM), question, scene, connect)
     if as_json:
-        print(json.dumps({"question": question, "scene": scene, "answer": answer, "answer_sql": programs.answer_sql,
-                          "plan_sql": programs.plan_sql, "graph": graph}))
+        print(json.dumps({"question": question, "scene": scene, "answer": found["answer"],
+                          "answer_sql": found["answer_sql"], "plan_sql": found["plan_sql"], "graph": graph}))
         return
-    console.print(text, highlight=False)
+    console.print(found["text"], highlight=False)
     if show_sql:
-        console.print(f"[dim]answer SQL:[/dim] {programs.answer_sql}", highlight=False, soft_wrap=True)
-        console.print(f"[dim]plan SQL:[/dim] {programs.plan_sql}", highlight=False, soft_wrap=True)
+        console.print(f"[dim]answer SQL:[/dim] {found['answer_sql']}", highlight=False, soft_wrap=True)
+        console.print(f"[dim]plan SQL:[/dim] {found['plan_sql']}", highlight=False, soft_wrap=True)
+
+
+def ground_truth_answer(synth, question: str, scene: str, connection) -> dict:
+    """The programs ``synth`` writes for the question and their answer on the room's ground-truth graph:
+    answer, text, answer_sql, plan_sql. ``connection()`` gives the database's connection as a context;
+    a question the model cannot read fails before it is asked for. `keqa serve` answers with this too."""
+    from keqa.synth import executor
+    from keqa.synth.synthesizer import check_words
+
+    programs = synth.one(question)
+    with connection() as conn:
+        check_words(conn, programs.answer_sql)
+        answer = executor.run_answer(conn, programs.answer_sql, scene, "gt")
+        return {"answer": answer, "text": answer_text(conn, answer), "answer_sql": programs.answer_sql,
+                "plan_sql": programs.plan_sql}
 
 
 def answer_text(conn, answer) -> str:
@@ -72,7 +88,7 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
                    seed) -> None:
     """--explore (a new run, then the answer on it) or --graph memory --run RUN (the answer on that run)."""
     from keqa import answer as answering
-    from keqa.db import migrate
+    from keqa.db import connect, migrate
     from keqa.perception import MODES
 
     if explore and run is not None:
