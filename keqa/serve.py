@@ -138,7 +138,11 @@ def serve(sock: socket.socket, path: Path, handle: Callable[[dict], dict]) -> No
 
 def _send(conn: socket.socket, reply: dict) -> None:
     try:
-        conn.sendall(json.dumps(reply).encode() + b"\n")
+        line = json.dumps(reply)
+    except (TypeError, ValueError):   # an answer JSON cannot hold: the client works alone
+        line = json.dumps({"unserved": "the answer is no JSON value"})
+    try:
+        conn.sendall(line.encode() + b"\n")
     except OSError:   # the client went away (interrupted): nothing to tell it
         pass
 
