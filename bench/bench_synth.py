@@ -5,8 +5,9 @@
 On a seeded sample of test questions (both subsets): the shipped model's inference latency per
 question (one question at a time, CPU, as `keqa ask` runs it), the latency of its answer program
 on PostgreSQL (alone, and through the safe executor: check, read-only role, rolled back), and the wall time
-of `keqa ask` as a user runs it, cold (a new process: Python, torch and the model load) and warm
-(the model loaded, a question answered in-process). Needs the rooms and the dataset.
+of `keqa ask` as a user runs it, cold (a new process: alone, Python, torch and the model load; and
+with a `keqa serve` of the bench's own running) and warm (the model loaded, a question answered
+in-process). Needs the rooms and the dataset; run it with no `keqa serve` of your own running.
 """
 
 from __future__ import annotations
@@ -75,12 +76,24 @@ def main() -> None:
         conn.rollback()
 
     e = sample[0]
-    cold = []
-    for _ in range(3):
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "keqa", "ask", e.question, "--scene", e.room], check=True,
-                       capture_output=True)
-        cold.append(time.perf_counter() - t)
+    ask = [sys.executable, "-m", "keqa", "ask", e.question, "--scene", e.room]
+
+    def cold_asks() -> list[float]:
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            subprocess.run(ask, check=True, capture_output=True)
+            times.append(time.perf_counter() - t)
+        return times
+
+    cold = cold_asks()   # alone: Python, torch and the model load in the new process
+    server = subprocess.Popen([sys.executable, "-m", "keqa", "serve"], stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True)
+    try:   # a new process asks the resident keqa serve (None: it did not start, e.g. a keqa without it)
+        served = cold_asks() if server.stdout.readline().startswith("keqa serves") else None
+    finally:
+        server.terminate()
+        server.wait()
     warm = []
     with connect() as conn:
         for e in sample[:100]:
@@ -95,7 +108,8 @@ def main() -> None:
         "model_inference": summary(inference), "answer_sql_on_postgres": summary(raw),
         "floor_near_pairs": summary(floor),
         "answer_sql_through_executor": summary(sql),
-        "ask_cold_s": round(statistics.median(cold), 2), "ask_warm": summary(warm),
+        "ask_cold_s": round(statistics.median(cold), 2), "ask_cold_served_s": served and round(statistics.median(served), 2),
+        "ask_warm": summary(warm),
     }
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -109,8 +123,9 @@ def main() -> None:
           f"count: median {figures['floor_near_pairs']['median_ms']} ms)")
     print(f"answer SQL through the safe executor (check, read-only role, rollback): median "
           f"{figures['answer_sql_through_executor']['median_ms']} ms, p99 {figures['answer_sql_through_executor']['p99_ms']} ms")
-    print(f"keqa ask end to end: cold {figures['ask_cold_s']} s (a new process), warm median "
-          f"{figures['ask_warm']['median_ms']} ms, p99 {figures['ask_warm']['p99_ms']} ms")
+    print(f"keqa ask end to end: cold {figures['ask_cold_s']} s (a new process, alone), cold with keqa serve "
+          f"running {figures['ask_cold_served_s']} s, warm median {figures['ask_warm']['median_ms']} ms, "
+          f"p99 {figures['ask_warm']['p99_ms']} ms")
 
 
 if __name__ == "__main__":
