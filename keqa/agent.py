@@ -459,12 +459,10 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
     threadpool_limits(1, user_api="blas")
     started = time.perf_counter()
     conn.commit()
+    run = None
     if resume is not None:
-        run = store.get_run(conn, resume)
-        if room is not None and room != run.room_id:
-            raise KeqaError(f"run {run.run_id} is a run in {run.room_id}, not in {room}")
-        if run.status == "done":
-            raise KeqaError(f"run {run.run_id} is finished already", hint="keqa memory show " + str(run.run_id))
+        # claimed (its lock) until it is set done or interrupted, or this connection closes
+        run = store.claim(conn, resume, room)
         settings = run.settings
         seed = int(settings.get("seed", seed))
     else:
@@ -476,10 +474,11 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                     "perception": make_perception(perception, **flags).settings() | {"flags": flags},
                     "voxel": check_voxel(voxel), "free_stride": DEFAULT_FREE_STRIDE,
                     "free_lattice": DEFAULT_FREE_LATTICE, "width": WIDTH, "height": HEIGHT, "fov": FOV}
-    sense = make_perception(settings["perception"]["mode"], **settings["perception"].get("flags", {}))
-    controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
-                                 fieldOfView=settings["fov"])
+    controller = None
     try:
+        sense = make_perception(settings["perception"]["mode"], **settings["perception"].get("flags", {}))
+        controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
+                                     fieldOfView=settings["fov"])
         reach = controller.step(action="GetReachablePositions")
         if not reach.metadata.get("lastActionSuccess", True) or not reach.metadata["actionReturn"]:
             raise KeqaError(f"the simulator found no reachable positions: {reach.metadata.get('errorMessage')}")
@@ -488,8 +487,6 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         body = _Body(controller, grid, camera_height, sense)
         if resume is None:
             run = store.create_run(conn, room, settings)
-        else:
-            store.set_status(conn, run, "running")
         rng = np.random.default_rng(seed)
         plan = _planned(conn, run)
         conn.commit()
@@ -572,7 +569,10 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         return Episode(run, stop_reason, run.steps, body.moves, body.moves * GRID, time.perf_counter() - started,
                        decisions, built, rebuilds)
     finally:
-        controller.stop()
+        if controller is not None:
+            controller.stop()
+        if run is not None:
+            store.release(conn, run)     # where an error came before the run was set done or interrupted
 
 
 # ---- the full scan -----------------------------------------------------------------------------

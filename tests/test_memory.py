@@ -4,7 +4,12 @@ Real rooms, the real simulator, real PostgreSQL; scans kept to a few dozen frame
 
 from __future__ import annotations
 
+import json
+import os
+import signal
 import subprocess
+import sys
+import time
 
 import numpy as np
 import psycopg
@@ -225,7 +230,7 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
 
         # Three frames fused at 0011, none folded: one sees voxel (0, -3, 4) again and a new one.
         monkeypatch.setattr(store, "FOLD_EVERY", 100)
-        run = store.get_run(conn, run_id)
+        run = store.Run(run_id, "FloorPlan1_v0", {"voxel": 0.05}, "running", 0)    # (get_run reads step 0018's view)
         conn.commit()      # the writers own their transactions
         apple = categories().index("Apple")
         for step in range(3):
@@ -253,8 +258,97 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
         assert conn.execute(voxels.format("memory_voxels_fused")).fetchall() == fused["voxels"]
 
 
-def _keqa(*args):
-    return subprocess.run([*KEQA, *args], capture_output=True, text=True, timeout=300)
+def _keqa(*args, url: str | None = None):
+    env = None if url is None else os.environ | {"KEQA_DATABASE_URL": url}
+    return subprocess.run([*KEQA, *args], capture_output=True, text=True, timeout=300, env=env)
+
+
+def _listed(run_id: int, url: str | None = None) -> dict:
+    """The run as ``keqa memory list --json`` shows it."""
+    out = _keqa("memory", "list", "--json", url=url)
+    assert out.returncode == 0, out.stderr
+    return next(r for r in json.loads(out.stdout) if r["run"] == run_id)
+
+
+def test_a_rollback_that_drops_a_runs_progress_leaves_it_lost_and_a_resume_refuses_it(db_url):
+    """Issue 14.6: rolled back to 0008 and migrated again, a run's steps are gone and its voxels are
+    not: a resume would fuse its first frames again (seen counts doubled). It is refused, the run
+    shows as lost, and its memory is what it was. Rolled back past 0015, its plan is gone: refused too."""
+    from keqa.errors import KeqaError
+    from keqa.memory.scan import scan
+
+    url = fresh_database(db_url, "keqa_memory_lost")
+    migrate.migrate(url)
+    load_rooms(url, [401], 1)
+    with psycopg.connect(url) as conn:
+        run, _ = scan(conn, ROOM, spacing=SPACING, max_steps=14)     # one batch folded, two frames pending
+        before = memory_of(conn, run.run_id)["voxels"]
+    migrate.rollback(url, to="0008_reader_role")
+    migrate.migrate(url)
+    out = _keqa("scan", "--resume", str(run.run_id), "-q", url=url)
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert out.stderr.startswith(f"error: run {run.run_id} cannot be resumed: its memory holds frames its "
+                                 "recorded steps do not account for"), out.stderr
+    listed = _listed(run.run_id, url)
+    assert listed["status"] == "lost" and listed["steps"] == 0
+    with psycopg.connect(url) as conn:
+        assert memory_of(conn, run.run_id)["voxels"] == before
+        run, _ = scan(conn, ROOM, spacing=SPACING, max_steps=5)
+    migrate.rollback(url, to="0014_sandbox_login")
+    migrate.migrate(url)
+    with psycopg.connect(url) as conn, pytest.raises(KeqaError, match="the plan its frames were taken by is gone"):
+        scan(conn, resume=run.run_id)
+    assert _listed(run.run_id, url)["status"] == "lost"
+
+
+def _steps(conn, run_id: int) -> int:
+    n = conn.execute("SELECT count(*) FROM keqa.memory_steps WHERE run_id = %s", (run_id,)).fetchone()[0]
+    conn.commit()
+    return n
+
+
+def test_a_killed_scan_shows_interrupted_and_a_run_held_by_another_process_is_refused(url, full):
+    """Issue 14.8: a scan killed with SIGKILL leaves its run marked running; nobody holds its lock, so
+    it shows as interrupted. While a connection of this process holds the run (its advisory lock),
+    keqa scan --resume in another process is refused with one line and writes nothing; let go, the
+    resume finishes the run to the memory of a scan that never stopped."""
+    from keqa.memory import store
+
+    with psycopg.connect(url) as conn:
+        last = conn.execute("SELECT coalesce(max(run_id), 0) FROM keqa.memory_runs").fetchone()[0]
+        conn.commit()
+        scanner = subprocess.Popen([sys.executable, "-c", (
+            "import psycopg; from keqa.memory.scan import scan; "
+            f"scan(psycopg.connect({url!r}), {ROOM!r}, spacing={SPACING})")])
+        deadline = time.monotonic() + 240
+        run_id = None
+        while time.monotonic() < deadline and (run_id is None or _steps(conn, run_id) < 15):
+            run_id = conn.execute("SELECT max(run_id) FROM keqa.memory_runs WHERE run_id > %s", (last,)).fetchone()[0]
+            conn.commit()
+            time.sleep(0.2)
+        assert run_id is not None and scanner.poll() is None
+        assert _listed(run_id)["status"] == "running"
+        os.kill(scanner.pid, signal.SIGKILL)
+        scanner.wait()
+        assert conn.execute("SELECT status FROM keqa.memory_runs WHERE run_id = %s", (run_id,)).fetchone()[0] == "running"
+        conn.commit()
+        deadline = time.monotonic() + 30     # until its server process notices the client is gone
+        while _listed(run_id)["status"] != "interrupted" and time.monotonic() < deadline:
+            time.sleep(0.5)
+        assert _listed(run_id)["status"] == "interrupted"
+
+        held = store.claim(conn, run_id)
+        steps = _steps(conn, run_id)
+        out = _keqa("scan", "--resume", str(run_id), "-q")
+        assert out.returncode == 1 and "Traceback" not in out.stderr
+        assert out.stderr.startswith(f"error: run {run_id} is being resumed by another process"), out.stderr
+        assert _steps(conn, run_id) == steps and _listed(run_id)["status"] == "running"
+        store.set_status(conn, held, "interrupted")      # lets go
+
+        out = _keqa("scan", "--resume", str(run_id), "-q")
+        assert out.returncode == 0, out.stderr
+        assert _listed(run_id)["status"] == "done"
+        assert memory_of(conn, run_id) == full[1]
 
 
 @pytest.mark.parametrize("args, code, message", [

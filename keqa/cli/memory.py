@@ -80,12 +80,13 @@ def list_runs(as_json: bool = typer.Option(False, "--json", help="Print JSON."))
         rows = store.list_runs(conn)
     if as_json:
         print(json.dumps([{"run": r[0], "room": r[1], "status": r[2], "started_at": r[3].isoformat(),
-                           "settings": r[4], "steps": r[5], "objects": r[6]} for r in rows], indent=2))
+                           "settings": r[4], "steps": r[5], "objects": r[6]} | ({"lost": r[7]} if r[7] else {})
+                          for r in rows], indent=2))
         return
     table = Table(title="memory runs")
     for column in ("run", "room", "status", "started", "perception", "voxel", "frames", "objects"):
         table.add_column(column)
-    for run_id, room, status, started, settings, steps, objects in rows:
+    for run_id, room, status, started, settings, steps, objects, _ in rows:
         table.add_row(str(run_id), room, status, started.strftime("%Y-%m-%d %H:%M"),
                       str(settings.get("perception", {}).get("mode", "")), str(settings.get("voxel", "")),
                       str(steps), str(objects))

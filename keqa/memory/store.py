@@ -1,8 +1,8 @@
-"""Runs and their voxels in PostgreSQL (migrations 0003, 0009 and 0011).
+"""Runs and their voxels in PostgreSQL (migrations 0003, 0009, 0011 and 0018).
 
-Transactions: create_run, write_frame, set_status and fold each own one, and refuse a connection
-with a transaction open (the caller commits or rolls back first); get_run leaves the connection as
-it found it.
+Transactions: create_run, claim, write_frame, set_status and fold each own one, and refuse a
+connection with a transaction open (the caller commits or rolls back first); get_run leaves the
+connection as it found it.
 
 One frame is one transaction: its row in keqa.memory_steps (the run's progress) and its row in
 keqa.memory_frames, which holds the frame's observations (aggregated in numpy first, so every key
@@ -19,6 +19,11 @@ keqa.memory_voxels_fused / memory_voxel_labels_fused: the folded rows with the p
 in, the same sums a fold stores, so what they see does not depend on when frames were folded.
 Folds happen at fixed steps and never on reading, so a resumed run folds exactly where an
 uninterrupted one does and its memory is the same row for row (float score sums included).
+
+Claims: a process writing a run holds an advisory lock on it (migration 0018), taken by create_run
+and claim and let go when the run is set done or interrupted (or its connection closes). A second
+process resuming the run is refused; a run marked running that no process holds shows as
+interrupted (keqa.memory_run_states), and a run whose progress a rollback dropped as lost.
 
 A run killed at any point leaves the memory of the frames whose step rows exist, and nothing of
 the frame it was writing (nor of that frame's fold).
@@ -50,6 +55,8 @@ class Run:
     settings: dict
     status: str
     steps: int            # frames fused so far
+    claimed: bool = False  # this connection holds the run's lock
+    lost: str | None = None  # why its progress cannot be trusted to resume from (keqa.memory_run_states)
 
     @property
     def voxel(self) -> float:
@@ -72,7 +79,8 @@ def create_run(conn, room: str, settings: dict, agents: int = 1) -> Run:
         run_id = conn.execute(
             "INSERT INTO keqa.memory_runs (room_id, agents, settings) VALUES (%s, %s, %s) RETURNING run_id",
             (room, agents, json.dumps(settings))).fetchone()[0]
-    return Run(run_id, room, settings, "running", 0)
+        conn.execute("SELECT keqa.memory_run_try_lock(%s)", (run_id,))     # a new id: nobody else holds it
+    return Run(run_id, room, settings, "running", 0, claimed=True)
 
 
 def get_run(conn, run_id: int | str) -> Run:
@@ -82,16 +90,55 @@ def get_run(conn, run_id: int | str) -> Run:
         raise BadInput(f"a run id is a number, not {run_id!r}") from None
     with conn.transaction():     # a read: leaves the connection as it found it
         row = conn.execute(
-            """SELECT r.room_id, r.settings, r.status,
-                      (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
-                 FROM keqa.memory_runs r WHERE r.run_id = %s""", (run_id,)).fetchone()
+            """SELECT r.room_id, r.settings, t.status,
+                      (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = r.room_id AND s.run_id = r.run_id),
+                      t.lost
+                 FROM keqa.memory_runs r JOIN keqa.memory_run_states t USING (room_id, run_id)
+                WHERE r.run_id = %s""", (run_id,)).fetchone()
     if row is None:
         raise BadInput(f"no memory run {run_id}", hint="keqa memory list shows the runs")
-    return Run(run_id, row[0], row[1], row[2], int(row[3]))
+    return Run(run_id, row[0], row[1], row[2], int(row[3]), lost=row[4])
+
+
+def _busy(run_id: int) -> KeqaError:
+    return KeqaError(f"run {run_id} is being resumed by another process",
+                     hint="wait for it to stop; keqa memory list shows it running until then")
+
+
+def claim(conn, run_id: int | str, room: str | None = None) -> Run:
+    """Take run ``run_id`` to continue it: its lock, then (held) the checks that it may be resumed,
+    and status running. Refused, nothing held, when another process holds it, it is finished, lost
+    its progress, or is no run in ``room``."""
+    run = get_run(conn, run_id)
+    _own_transaction(conn, "claim")
+    if not conn.execute("SELECT keqa.memory_run_try_lock(%s)", (run.run_id,)).fetchone()[0]:
+        conn.rollback()
+        raise _busy(run.run_id)
+    run.claimed = True
+    try:
+        conn.commit()
+        run = get_run(conn, run.run_id)        # as it is now that nobody else may change it
+        run.claimed = True
+        if room is not None and room != run.room_id:
+            raise KeqaError(f"run {run.run_id} is a run in {run.room_id}, not in {room}")
+        if run.status == "done":
+            raise KeqaError(f"run {run.run_id} is finished already", hint=f"keqa memory show {run.run_id}")
+        if run.lost:
+            raise KeqaError(f"run {run.run_id} cannot be resumed: {run.lost}",
+                            hint=f"its progress was dropped (a rollback?); scan again: keqa scan --scene {run.room_id}")
+        with conn.transaction():
+            conn.execute("UPDATE keqa.memory_runs SET status = 'running' WHERE room_id = %s AND run_id = %s",
+                         (run.room_id, run.run_id))
+        run.status = "running"
+    except BaseException:
+        release(conn, run)
+        raise
+    return run
 
 
 def set_status(conn, run: Run, status: str) -> None:
-    """Mark the run; a run marked done has its pending frames folded, in the same transaction."""
+    """Mark the run; a run marked done has its pending frames folded, in the same transaction. A run
+    marked done or interrupted is let go (its lock)."""
     _own_transaction(conn, "set_status")
     with conn.transaction():
         if status == "done":
@@ -99,6 +146,18 @@ def set_status(conn, run: Run, status: str) -> None:
         conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
                      (status, run.room_id, run.run_id))
     run.status = status
+    if status != "running":
+        release(conn, run)
+
+
+def release(conn, run: Run) -> None:
+    """Let go of a run this connection claimed (a closed connection lets go of its runs too)."""
+    if run.claimed and not conn.closed:
+        if conn.info.transaction_status == psycopg.pq.TransactionStatus.INERROR:
+            conn.rollback()     # what failed is the caller's to report, not this
+        conn.execute("SELECT keqa.memory_run_unlock(%s)", (run.run_id,))
+        conn.commit()
+        run.claimed = False
 
 
 # A frame's observations go into keqa.memory_frames as one row of arrays, sent as binary
@@ -240,10 +299,11 @@ def fold(conn, run: Run) -> None:
 
 def list_runs(conn) -> list[tuple]:
     return conn.execute(
-        """SELECT r.run_id, r.room_id, r.status, r.started_at, r.settings,
+        """SELECT r.run_id, r.room_id, t.status, r.started_at, r.settings,
                   (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = r.room_id AND s.run_id = r.run_id),
-                  (SELECT count(*) FROM keqa.perceived_objects p WHERE p.room_id = r.room_id AND p.run_id = r.run_id)
-             FROM keqa.memory_runs r ORDER BY r.run_id""").fetchall()
+                  (SELECT count(*) FROM keqa.perceived_objects p WHERE p.room_id = r.room_id AND p.run_id = r.run_id),
+                  t.lost
+             FROM keqa.memory_runs r JOIN keqa.memory_run_states t USING (room_id, run_id) ORDER BY r.run_id""").fetchall()
 
 
 def counts(conn, run: Run) -> dict:
@@ -260,7 +320,7 @@ def counts(conn, run: Run) -> dict:
             "steps": run.steps, "voxels_seen": seen, "voxels_occupied": occupied,
             "labelled_voxels": one("SELECT count(DISTINCT (i, j, k)) FROM keqa.memory_voxel_labels_fused")[0],
             "objects": one("SELECT count(*) FROM keqa.perceived_objects")[0],
-            "relations": relations}
+            "relations": relations} | ({"lost": run.lost} if run.lost else {})
 
 
 def path(conn, run: Run) -> list[tuple]:
