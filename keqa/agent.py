@@ -28,6 +28,7 @@ Steps (JSON in keqa.memory_plans, so a stopped run resumes them):
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -474,7 +475,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                     "perception": make_perception(perception, **flags).settings() | {"flags": flags},
                     "voxel": check_voxel(voxel), "free_stride": DEFAULT_FREE_STRIDE,
                     "free_lattice": DEFAULT_FREE_LATTICE, "width": WIDTH, "height": HEIGHT, "fov": FOV}
-    controller = None
+    folder, controller = store.Folder(conn), None
     try:
         sense = make_perception(settings["perception"]["mode"], **settings["perception"].get("flags", {}))
         controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
@@ -518,6 +519,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                     stop_reason = "budget"
                     break
                 if not queue:
+                    folder.wait()       # what the policy reads is the memory folds at fixed steps give
                     if policy.wants_objects and run.steps:
                         t = time.perf_counter()
                         objects.build(conn, run)
@@ -550,11 +552,15 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                 event = body.go(s.x, s.z, s.yaw, s.horizon)
                 fv = frame_voxels(event, sense.perceive(event), settings["voxel"], settings["free_stride"],
                                   settings.get("free_lattice", 1), moved=body.moved)
-                store.write_frame(conn, run, run.steps, Pose.of(event), fv, before_commit=before_commit)
+                store.write_frame(conn, run, run.steps, Pose.of(event), fv, before_commit=before_commit,
+                                  folder=folder)
                 if progress is not None:
                     progress(run.steps, max_steps)
+            folder.close()
         except BaseException:
             conn.rollback()
+            with contextlib.suppress(KeqaError):
+                folder.close()      # a batch left unfolded is folded when the run is claimed again
             store.set_status(conn, run, "interrupted")
             raise
         body.close()

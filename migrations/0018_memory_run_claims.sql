@@ -1,5 +1,5 @@
--- Memory runs a process claims while it writes them, and runs whose progress is lost (issue 14,
--- items 6 and 8).
+-- Memory runs a process claims while it writes them, runs whose progress is lost, and folds of one
+-- batch of frames at a time (issue 14, items 6, 8 and 12).
 -- depends: 0016_keqa_extension_1_4
 
 -- A process writing a run holds a session advisory lock on it (keqa.memory.store takes it): a
@@ -51,3 +51,39 @@ SELECT room_id, run_id, status AS recorded_status,
   FROM (SELECT room_id, run_id, status,
                CASE WHEN status <> 'done' THEN keqa.memory_run_progress_lost(room_id, run_id) END AS lost
           FROM keqa.memory_runs) r;
+
+-- The frames fused up to a step and not folded yet, summed per voxel and per (voxel, category):
+-- a fold adds one batch of them (keqa.memory.store folds a batch while the next is being fused),
+-- and the views of 0011 are these with every step.
+CREATE FUNCTION keqa.memory_frame_voxels_through(last_step integer)
+RETURNS TABLE (room_id text, run_id bigint, key bigint, i integer, j integer, k integer, seen integer, occupied integer)
+LANGUAGE sql STABLE AS $$
+SELECT room_id, run_id, key, ((key >> 42) - 1048576)::integer, (((key >> 21) & 2097151) - 1048576)::integer,
+       ((key & 2097151) - 1048576)::integer, seen, occupied
+  FROM (SELECT f.room_id, f.run_id, u.key, count(*)::integer AS seen, sum(u.occupied)::integer AS occupied
+          FROM keqa.memory_frames f, unnest(f.voxel_key, f.occupied) AS u(key, occupied)
+         WHERE f.step <= last_step
+         GROUP BY f.room_id, f.run_id, u.key) s
+$$;
+
+CREATE FUNCTION keqa.memory_frame_labels_through(last_step integer)
+RETURNS TABLE (room_id text, run_id bigint, key bigint, i integer, j integer, k integer, category text, score real,
+               observations integer, x0 real, y0 real, z0 real, x1 real, y1 real, z1 real, seams integer)
+LANGUAGE sql STABLE AS $$
+SELECT room_id, run_id, key, ((key >> 42) - 1048576)::integer, (((key >> 21) & 2097151) - 1048576)::integer,
+       ((key & 2097151) - 1048576)::integer, category, score, observations, x0, y0, z0, x1, y1, z1, seams
+  FROM (SELECT f.room_id, f.run_id, u.key, f.categories[u.c + 1] AS category, sum(u.score) AS score,
+               count(*)::integer AS observations, min(u.x0) AS x0, min(u.y0) AS y0, min(u.z0) AS z0,
+               max(u.x1) AS x1, max(u.y1) AS y1, max(u.z1) AS z1, sum(u.seam)::integer AS seams
+          FROM keqa.memory_frames f,
+               unnest(f.label_key, f.category, f.score, f.x0, f.y0, f.z0, f.x1, f.y1, f.z1, f.seam)
+                   AS u(key, c, score, x0, y0, z0, x1, y1, z1, seam)
+         WHERE f.step <= last_step
+         GROUP BY f.room_id, f.run_id, u.key, f.categories[u.c + 1]) s
+$$;
+
+CREATE OR REPLACE VIEW keqa.memory_frame_voxels AS
+SELECT * FROM keqa.memory_frame_voxels_through(2147483647);
+
+CREATE OR REPLACE VIEW keqa.memory_frame_labels AS
+SELECT * FROM keqa.memory_frame_labels_through(2147483647);

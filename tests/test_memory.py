@@ -110,6 +110,51 @@ def test_a_run_killed_mid_frame_keeps_the_frames_before_and_resumes_to_the_same_
         assert memory_of(conn, run_id) == full[1]
 
 
+def test_a_fold_that_fails_stops_the_scan_and_the_resume_folds_its_batch_in_order(url, full):
+    """A scan's folds run on a connection of their own while the next frames are fused. One that
+    fails (its server process terminated while it waited for a lock) stops the scan as interrupted
+    at the next read of memory, with its batch and those after it pending; the resume folds them a
+    batch at a time, in order, and gives the memory of a scan that never stopped."""
+    from keqa.errors import KeqaError
+    from keqa.memory import store
+    from keqa.memory.scan import scan
+
+    blocker = psycopg.connect(url)
+    blocker.execute("SET lock_timeout = '20s'")     # where a fold holds the table, fail rather than wait for it
+    blocker.commit()
+
+    def fail_the_first_fold(step):
+        if step == 11:      # the frame that ends batch 0: its fold waits for this lock
+            blocker.execute("LOCK TABLE keqa.memory_voxels IN SHARE ROW EXCLUSIVE MODE")
+        elif step == 12:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                pids = [p for (p,) in blocker.execute(
+                    "SELECT pid FROM pg_stat_activity WHERE datname = current_database() AND wait_event_type = 'Lock' "
+                    "AND query LIKE '%memory_frame_voxels_through%'")]
+                if pids:
+                    break
+                time.sleep(0.05)
+            assert len(pids) == 1
+            blocker.execute("SELECT pg_terminate_backend(%s)", (pids[0],))
+            blocker.rollback()
+
+    with psycopg.connect(url) as conn:
+        try:
+            with pytest.raises(KeqaError, match="folding a batch of frames failed"):
+                scan(conn, ROOM, spacing=SPACING, before_commit=fail_the_first_fold)
+        finally:
+            blocker.close()     # (its lock would hold up every later fold)
+        run_id = conn.execute("SELECT max(run_id) FROM keqa.memory_runs").fetchone()[0]
+        run = store.get_run(conn, run_id)
+        assert run.status == "interrupted" and run.steps > store.FOLD_EVERY
+        assert conn.execute("SELECT min(step), count(*) FROM keqa.memory_frames WHERE run_id = %s",
+                            (run_id,)).fetchone() == (0, run.steps)
+        conn.commit()
+        scan(conn, resume=run_id)
+        assert memory_of(conn, run_id) == full[1]
+
+
 def test_a_noisy_scan_keeps_its_flags_and_resumes_with_them(url):
     """Noisy perception with flags of its own: the run records them, and a resumed run perceives
     with them (the same memory as one scan that never stopped)."""

@@ -9,16 +9,21 @@ keqa.memory_frames, which holds the frame's observations (aggregated in numpy fi
 occurs once) as arrays, sent as binary PostgreSQL arrays straight from numpy's buffers. That is a
 few milliseconds; upserting the frame's ~9,000 voxel and label rows one by one took ~100.
 
-Every ``FOLD_EVERY``-th step, inside that step's transaction, the run's pending frames are folded
-into keqa.memory_voxels and keqa.memory_voxel_labels: summed per voxel and per (voxel, category)
-by the views keqa.memory_frame_voxels / memory_frame_labels, added by one INSERT ... ON CONFLICT
-DO UPDATE per table, and deleted. The frames of one viewpoint overlap, so a fold of 12 writes about half
-the voxel rows and 40% of the label rows its frames hold. A run set done is
-folded too (set_status). Readers (objects, export, counts) read the views
-keqa.memory_voxels_fused / memory_voxel_labels_fused: the folded rows with the pending frames added
-in, the same sums a fold stores, so what they see does not depend on when frames were folded.
-Folds happen at fixed steps and never on reading, so a resumed run folds exactly where an
-uninterrupted one does and its memory is the same row for row (float score sums included).
+Every ``FOLD_EVERY`` steps make a batch, and its frames are folded into keqa.memory_voxels and
+keqa.memory_voxel_labels: summed per voxel and per (voxel, category) by
+keqa.memory_frame_voxels_through / memory_frame_labels_through (up to the batch's last step), added
+by one INSERT ... ON CONFLICT DO UPDATE per table, and deleted. The frames of one viewpoint
+overlap, so a fold of 12 writes about half the voxel rows and 40% of the label rows its frames
+hold. A fold takes up to a second, so a scan hands it to a ``Folder``, which folds on a connection
+and thread of its own while the next batch is fused; without one, the step that ends a batch folds
+it in its own transaction. Either way a batch is folded after the one before it and holds exactly
+its own frames. A run set done is folded too (set_status). Readers (objects, export, counts) read
+the views keqa.memory_voxels_fused / memory_voxel_labels_fused: the folded rows with the pending
+frames added in, the same sums a fold stores, so what they see does not depend on when frames were
+folded.
+Folds happen at fixed steps and never on reading (a scan waits for its Folder before it reads), so
+a resumed run folds exactly where an uninterrupted one does and its memory is the same row for row
+(float score sums included).
 
 Claims: a process writing a run holds an advisory lock on it (migration 0018), taken by create_run
 and claim and let go when the run is set done or interrupted (or its connection closes). A second
@@ -26,12 +31,14 @@ process resuming the run is refused; a run marked running that no process holds 
 interrupted (keqa.memory_run_states), and a run whose progress a rollback dropped as lost.
 
 A run killed at any point leaves the memory of the frames whose step rows exist, and nothing of
-the frame it was writing (nor of that frame's fold).
+the frame it was writing, nor of a fold not committed yet: claim folds the batches left.
 """
 
 from __future__ import annotations
 
 import json
+import queue
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,8 +114,8 @@ def _busy(run_id: int) -> KeqaError:
 
 def claim(conn, run_id: int | str, room: str | None = None) -> Run:
     """Take run ``run_id`` to continue it: its lock, then (held) the checks that it may be resumed,
-    and status running. Refused, nothing held, when another process holds it, it is finished, lost
-    its progress, or is no run in ``room``."""
+    the batches a killed process left unfolded folded, and status running. Refused, nothing held,
+    when another process holds it, it is finished, lost its progress, or is no run in ``room``."""
     run = get_run(conn, run_id)
     _own_transaction(conn, "claim")
     if not conn.execute("SELECT keqa.memory_run_try_lock(%s)", (run.run_id,)).fetchone()[0]:
@@ -127,6 +134,7 @@ def claim(conn, run_id: int | str, room: str | None = None) -> Run:
             raise KeqaError(f"run {run.run_id} cannot be resumed: {run.lost}",
                             hint=f"its progress was dropped (a rollback?); scan again: keqa scan --scene {run.room_id}")
         with conn.transaction():
+            _fold_batches(conn, run, (run.steps // FOLD_EVERY) * FOLD_EVERY - 1)
             conn.execute("UPDATE keqa.memory_runs SET status = 'running' WHERE room_id = %s AND run_id = %s",
                          (run.room_id, run.run_id))
         run.status = "running"
@@ -142,7 +150,7 @@ def set_status(conn, run: Run, status: str) -> None:
     _own_transaction(conn, "set_status")
     with conn.transaction():
         if status == "done":
-            _fold(conn, run)
+            _fold_batches(conn, run, run.steps - 1)
         conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
                      (status, run.room_id, run.run_id))
     run.status = status
@@ -221,11 +229,11 @@ _SEGMENTS = """
     INSERT INTO keqa.memory_segments (room_id, run_id, step, voxel_key, segment, category, categories)
     VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(segment)b, %(category)b, %(categories)s)"""
 
-# A fold: the pending frames' sums (the views of migration 0011) added to the voxel tables, in key
-# order, and the frames deleted.
+# A fold: the sums of the pending frames up to a batch's last step (migration 0018) added to the
+# voxel tables, in key order, and the frames deleted.
 _FOLD_VOXELS = """
     INSERT INTO keqa.memory_voxels AS v (room_id, run_id, key, i, j, k, seen, occupied)
-    SELECT room_id, run_id, key, i, j, k, seen, occupied FROM keqa.memory_frame_voxels
+    SELECT room_id, run_id, key, i, j, k, seen, occupied FROM keqa.memory_frame_voxels_through(%(last)s)
      WHERE room_id = %(room)s AND run_id = %(run)s ORDER BY key
     ON CONFLICT (run_id, key) DO UPDATE SET seen = v.seen + EXCLUDED.seen, occupied = v.occupied + EXCLUDED.occupied"""
 
@@ -233,7 +241,8 @@ _FOLD_LABELS = """
     INSERT INTO keqa.memory_voxel_labels AS l
            (room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams)
     SELECT room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams
-      FROM keqa.memory_frame_labels WHERE room_id = %(room)s AND run_id = %(run)s ORDER BY key, category
+      FROM keqa.memory_frame_labels_through(%(last)s) WHERE room_id = %(room)s AND run_id = %(run)s
+     ORDER BY key, category
     ON CONFLICT (run_id, key, category) DO UPDATE SET
            score = l.score + EXCLUDED.score, observations = l.observations + EXCLUDED.observations,
            seams = l.seams + EXCLUDED.seams,
@@ -242,10 +251,11 @@ _FOLD_LABELS = """
 
 
 def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: FrameVoxels,
-                agent: int = 0, before_commit=None) -> None:
+                agent: int = 0, before_commit=None, folder: Folder | None = None) -> None:
     """Fuse one frame's voxels and record it as step ``step``, in one transaction.
 
-    Every ``FOLD_EVERY``-th step also folds the run's pending frames into the voxel tables.
+    The step that ends a batch (every ``FOLD_EVERY``-th) has the batch folded: by ``folder`` once
+    the frame is committed, or, without one, in the frame's transaction.
     ``before_commit(step)``, if given, runs inside the transaction after the writes: an exception
     there (a Ctrl-C, a crash) leaves nothing of this frame.
     """
@@ -274,19 +284,36 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
             conn.execute(_SEGMENTS, base | {
                 "step": step, "voxel_key": _Array(fv.segment_key), "segment": _Array(fv.segment.astype(np.int16)),
                 "category": _Array(seg_category.astype(np.int16).ravel()), "categories": [names[c] for c in seg_used]})
-        if (step + 1) % FOLD_EVERY == 0:
-            _fold(conn, run)
+        ends_batch = (step + 1) % FOLD_EVERY == 0
+        if ends_batch and folder is None:
+            _fold(conn, run.room_id, run.run_id, step)
         if before_commit is not None:
             before_commit(step)
     run.steps = step + 1
+    if ends_batch and folder is not None:
+        folder.fold(run, step)
 
 
-def _fold(conn, run: Run) -> None:
-    key = {"room": run.room_id, "run": run.run_id}
+def _fold(conn, room: str, run_id: int, last_step: int) -> None:
+    """Fold the pending frames up to ``last_step`` (the batches before it are folded)."""
+    key = {"room": room, "run": run_id, "last": last_step}
     conn.execute("SET LOCAL work_mem = '64MB'")     # the frames' sums hashed in memory, not sorted on disk
     conn.execute(_FOLD_VOXELS, key)
     conn.execute(_FOLD_LABELS, key)
-    conn.execute("DELETE FROM keqa.memory_frames WHERE room_id = %(room)s AND run_id = %(run)s", key)
+    conn.execute("DELETE FROM keqa.memory_frames WHERE room_id = %(room)s AND run_id = %(run)s AND step <= %(last)s",
+                 key)
+
+
+def _fold_batches(conn, run: Run, last_step: int) -> None:
+    """Fold the pending frames up to ``last_step`` a batch at a time, as the scan would have (a
+    killed process may leave whole batches); the last batch may be part of one (a finished run)."""
+    first = conn.execute("SELECT min(step) FROM keqa.memory_frames WHERE room_id = %s AND run_id = %s",
+                         (run.room_id, run.run_id)).fetchone()[0]
+    if first is None or first > last_step:
+        return
+    ends = list(range(first - first % FOLD_EVERY + FOLD_EVERY - 1, last_step + 1, FOLD_EVERY))
+    for end in ends + ([last_step] if (last_step + 1) % FOLD_EVERY else []):
+        _fold(conn, run.room_id, run.run_id, end)
 
 
 def fold(conn, run: Run) -> None:
@@ -294,7 +321,58 @@ def fold(conn, run: Run) -> None:
     not (the *_fused views add the pending frames in); a finished run is folded by set_status."""
     _own_transaction(conn, "fold")
     with conn.transaction():
-        _fold(conn, run)
+        _fold_batches(conn, run, run.steps - 1)
+
+
+class Folder:
+    """Folds batches of frames on a connection and a thread of its own, in the order they came,
+    while the frames after them are fused. ``wait()`` before reading memory (the memory a reader
+    sees is then the one folds in the frames' transactions give) and ``close()`` at the end; a fold
+    that failed is raised by the next of either, and the batches after it are left to claim."""
+
+    def __init__(self, conn):
+        self._conninfo = psycopg.conninfo.make_conninfo(conn.info.dsn, password=conn.info.password)
+        self._batches: queue.Queue = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+        self.backend_pid: int | None = None
+
+    def fold(self, run: Run, last_step: int) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._work, name="keqa-folder", daemon=True)
+            self._thread.start()
+        self._batches.put((run.room_id, run.run_id, last_step))
+
+    def wait(self) -> None:
+        self._batches.join()
+        if self._error is not None:
+            raise KeqaError(f"folding a batch of frames failed: {str(self._error).strip().splitlines()[0]}")
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._batches.put(None)
+            self._thread.join()
+            self._thread = None
+        self.wait()
+
+    def _work(self) -> None:
+        conn = None
+        while (batch := self._batches.get()) is not None:
+            try:
+                if self._error is None:     # in order: none after one that failed
+                    if conn is None:
+                        conn = psycopg.connect(self._conninfo)
+                        self.backend_pid = conn.info.backend_pid
+                    with conn.transaction():
+                        conn.execute("SET LOCAL synchronous_commit = off")   # as a frame's (write_frame)
+                        _fold(conn, *batch)
+            except BaseException as err:   # noqa: BLE001 (raised to the scan by wait)
+                self._error = err
+            finally:
+                self._batches.task_done()
+        self._batches.task_done()
+        if conn is not None:
+            conn.close()
 
 
 def list_runs(conn) -> list[tuple]:
