@@ -85,11 +85,13 @@ def augmenter(db_url):
 
 @pytest.mark.parametrize("question, tree, heads, targets", TREES)
 def test_a_training_question_said_anew_keeps_its_program(db_url, room, augmenter, question, tree, heads, targets):
-    """Augmentation changes the words around a program's phrases, never what the program asks:
-    the new question's program gives the same answer on a real room."""
+    """Augmentation changes the words around a program's phrases and, in some knowledge clauses,
+    the phrase (another of the review's phrases of that relation), never the program's shape: with
+    its phrases kept, the new question's program gives the same answer on a real room."""
     import random
 
     from keqa.synth import executor
+    from keqa.synth.augment import reviewed_phrases
 
     sql = tree_programs(tree, heads, targets)
     tokens, decoded = target_of(question, sql)
@@ -97,12 +99,17 @@ def test_a_training_question_said_anew_keeps_its_program(db_url, room, augmenter
     said = [augmenter.say(tokens, decoded, rng) for _ in range(8)]
     assert all(s is not None for s in said)
     assert len({text for text, _ in said} | {question}) > 5          # other words each time
+    reviewed = {p for ps in reviewed_phrases().values() for p in ps}
     with psycopg.connect(db_url) as conn:
         expected = executor.run_answer(conn, sql, room)
         for text, target in said:
             assert [a for a in target.actions] == decoded.actions, text   # the same program shape
             again, _ = compile_programs(target, tokenize(text))
-            assert executor.run_answer(conn, again, room) == expected, text
+            clauses = re.findall(r"objects_with\('\w+', '([^']*)'", again)
+            if clauses == re.findall(r"objects_with\('\w+', '([^']*)'", sql):
+                assert executor.run_answer(conn, again, room) == expected, text
+            else:
+                assert set(clauses) <= reviewed, (text, clauses)
 
 
 def test_the_dataset_grammar_says_groups_as_it_always_has():
@@ -205,12 +212,23 @@ def test_the_robustness_set_pairs_rephrasings_with_dataset_questions(path):
     assert all(r["paraphrase"].lower() != r["canonical"].lower() for r in rows)
 
 
+# Canonical questions of the sets' first dataset, before the curated graph, whose phrases no
+# reviewed clause has ("a kind of mostly square"): the model may refuse them as unsure.
+UNCURATED_CANONICALS = {
+    "Is the number of items that are a kind of useful tool close to a statue or items that are part of a dresser "
+    "on top of a dresser greater than the number of drawers that are above the cabinet and are close to a bowl "
+    "and are a kind of mostly square and are near the desk lamp?",
+}
+
+
 @pytest.mark.parametrize("path", PARAPHRASES, ids=lambda p: p.stem)
 def test_canonical_questions_of_the_robustness_set_get_their_programs(synth, path):
-    """Every canonical question is a test question of the dataset: the model reads each one."""
+    """Every canonical question was a test question of the dataset the set was written on: the
+    model reads each one, but those whose phrases the curated graph dropped, which it may refuse."""
     rows = robustness_rows(path)
     read = synth.programs([r["canonical"] for r in rows])
-    assert not [r["canonical"] for r, p in zip(rows, read) if isinstance(p, BadInput)]
+    assert not [r["canonical"] for r, p in zip(rows, read)
+                if isinstance(p, BadInput) and r["canonical"] not in UNCURATED_CANONICALS]
 
 
 EVERYDAY = Path(__file__).parent / "data" / "paraphrases_everyday.jsonl"
