@@ -201,6 +201,18 @@ def test_a_word_the_program_does_not_read_is_refused_not_dropped(synth):
     assert "the word 'zorblax'" in str(results[0]) and "the word 'not'" in str(results[1])
 
 
+def test_a_word_said_twice_is_read_whichever_place_the_program_copies():
+    """A program quotes words: the second "bottle" of "near a soap bottle that is a type of
+    bottle" is read where a span copies the first (the last word of "soap bottle")."""
+    from keqa.synth.words import unread_words
+
+    tokens = tokenize("Is there an item near a soap bottle that is a type of bottle?")
+    soap, bottle = tokens.index("soap"), tokens.index("bottle")
+    assert unread_words(tokens, [(soap, bottle), (bottle, bottle)]) == []
+    assert unread_words(tokens, [(soap, soap)]) == ["bottle"]
+    assert unread_words(tokenize("How many zorblax are near the sink?"), []) == ["zorblax", "sink"]
+
+
 @pytest.mark.parametrize("path", PARAPHRASES, ids=lambda p: p.stem)
 def test_the_robustness_set_pairs_rephrasings_with_dataset_questions(path):
     """A hand-written robustness set (its score is measured by `keqa eval paraphrases`): at least

@@ -104,14 +104,16 @@ def _in_piece(lowered: list[str], i: int, pieces) -> bool:
 
 
 def unread_words(tokens: list[str], spans: list[tuple[int, int]]) -> list[str]:
-    """The words of ``tokens`` that neither a span (inclusive token positions) quotes, nor a frame
-    has, nor are function words; in the order of the question, each once."""
-    quoted = {i for a, b in spans for i in range(a, b + 1)}
-    frame_words, pieces = frames()
+    """The words of ``tokens`` that no span (inclusive token positions) quotes, here or where the
+    question says the same word again, nor a frame has, nor are function words; in the order of the
+    question, each once. (A program quotes words, not places: "near a soap bottle that is a type of
+    bottle" reads the last "bottle" whichever of the two a span copies.)"""
     lowered = [t.lower() for t in tokens]
+    quoted = {lowered[i] for a, b in spans for i in range(a, b + 1)}
+    frame_words, pieces = frames()
     out: dict[str, None] = {}
     for i, word in enumerate(lowered):
-        if i in quoted or not word.isalnum():
+        if word in quoted or not word.isalnum():
             continue
         if word in NEGATIONS:
             if _in_piece(lowered, i, pieces):
