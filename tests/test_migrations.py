@@ -186,3 +186,19 @@ def test_curated_graph_step_upgrades_and_rolls_back_with_data(upgrade_url):
         assert fingerprint(conn) == before
         assert not has_function(conn, "keqa.curated_categories(text, text)")
     migrate.migrate(upgrade_url)
+
+
+def test_a_command_on_a_database_behind_the_code_says_to_migrate(upgrade_url):
+    """A keqa upgraded over a database not yet migrated: the command that needs a newer step fails
+    with one line and the hint to migrate, not only "function ... does not exist"."""
+    import os
+    import subprocess
+
+    from conftest import KEQA
+
+    migrate.migrate(upgrade_url, target="0017_keqa_extension_1_5")
+    done = subprocess.run([*KEQA, "memory", "list"], capture_output=True, text=True,
+                          env={**os.environ, "KEQA_DATABASE_URL": upgrade_url})
+    assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+    assert "does not exist" in done.stderr and "(1 migration step not applied, from 0018_memory_run_claims): " \
+                                               "run keqa db migrate" in done.stderr, done.stderr

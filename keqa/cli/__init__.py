@@ -125,4 +125,19 @@ def _database_error(err: Exception) -> None:
     first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
     if isinstance(err, psycopg.OperationalError):   # the server went away, or refuses this connection
         fail(f"database unavailable: {first}\n  hint: keqa db status says whether the server runs", 3)
+    if isinstance(err, (psycopg.errors.UndefinedFunction, psycopg.errors.UndefinedTable,
+                        psycopg.errors.UndefinedColumn)) and (pending := _pending_steps()):
+        steps = f"{len(pending)} migration step" + ("s" if len(pending) > 1 else "")
+        fail(f"database error: {first}\n  hint: the database is behind this keqa ({steps} not applied, "
+             f"from {pending[0]}): run keqa db migrate")
     fail(f"database error: {first}")
+
+
+def _pending_steps() -> list[str]:
+    """The migration steps the database has not applied (none where that cannot be told)."""
+    from keqa.db import migrate
+
+    try:
+        return [s.step for s in migrate.status() if not s.applied]
+    except Exception:   # the question is asked only to give a hint; without one, the error stands
+        return []
