@@ -197,8 +197,10 @@ def test_a_command_on_a_database_behind_the_code_says_to_migrate(upgrade_url):
     from conftest import KEQA
 
     migrate.migrate(upgrade_url, target="0017_keqa_extension_1_5")
+    migrate.rollback(upgrade_url, to="0017_keqa_extension_1_5")     # where the module's tests left it later
     done = subprocess.run([*KEQA, "memory", "list"], capture_output=True, text=True,
                           env={**os.environ, "KEQA_DATABASE_URL": upgrade_url})
     assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
     assert "does not exist" in done.stderr and "(1 migration step not applied, from 0018_memory_run_claims): " \
                                                "run keqa db migrate" in done.stderr, done.stderr
+    migrate.migrate(upgrade_url)
