@@ -421,6 +421,7 @@ def _decide(conn, policy: Policy, ctx: Context) -> list[Step] | Stop:
     try:
         with conn.transaction(force_rollback=True):
             conn.execute("SET TRANSACTION READ ONLY")
+            conn.execute("SET LOCAL work_mem = '64MB'")     # memory's sums and sorts stay off the disk
             conn.execute(f"SET LOCAL ROLE {AGENT_ROLE}")
             try:
                 return policy.next(ctx)

@@ -2,49 +2,69 @@
 -- axis, offset by 2^20 so negative indices stay positive); keqa.perception.fusion.pack packs them
 -- the same way (tested). A voxel is occupied when at least a fifth of its observations hit a
 -- surface in it: free-space observations carve away what was seen and is gone (an open door).
+-- Like the spatial predicates, these functions are not STRICT, so they inline where they are called.
 
 CREATE FUNCTION keqa.voxel_key(i integer, j integer, k integer) RETURNS bigint
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
     SELECT (((i + 1048576)::bigint) << 42) | (((j + 1048576)::bigint) << 21) | (k + 1048576)::bigint
 $$;
 
 CREATE FUNCTION keqa.voxel_is_occupied(seen integer, occupied integer) RETURNS boolean
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
-    SELECT occupied > 0 AND occupied >= 0.2 * seen
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
+    SELECT occupied > 0 AND 5 * occupied >= seen      -- in integers: no numeric arithmetic per voxel
 $$;
 
 -- A box grown by ``by`` metres along x and z only (its footprint), not in height.
 CREATE FUNCTION keqa.footprint_grown(b cube, by double precision) RETURNS cube
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
     SELECT cube(array[cube_ll_coord(b, 1) - by, cube_ll_coord(b, 2), cube_ll_coord(b, 3) - by],
                 array[cube_ur_coord(b, 1) + by, cube_ur_coord(b, 2), cube_ur_coord(b, 3) + by])
 $$;
 
+-- The point of a planning cell (centre, ``half`` a side) at which a relation to an anchor whose top
+-- is at ``anchor_top`` is asked: on at the anchor's top height clamped to the cell, above at the
+-- cell's top, below at its bottom, in and near at the centre. So a cell that straddles a bed's top
+-- holds the layer on it.
+CREATE FUNCTION keqa.cell_probe(centre cube, anchor_top double precision, relation text, half double precision)
+RETURNS cube
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
+    SELECT CASE relation
+        WHEN 'on' THEN cube(array[cube_ll_coord(centre, 1),
+                                  least(greatest(anchor_top, cube_ll_coord(centre, 2) - half), cube_ll_coord(centre, 2) + half),
+                                  cube_ll_coord(centre, 3)])
+        WHEN 'above' THEN cube(array[cube_ll_coord(centre, 1), cube_ll_coord(centre, 2) + half - 0.001, cube_ll_coord(centre, 3)])
+        WHEN 'below' THEN cube(array[cube_ll_coord(centre, 1), cube_ll_coord(centre, 2) - half + 0.001, cube_ll_coord(centre, 3)])
+        ELSE centre
+    END
+$$;
+
+-- The anchor's box as the cell's probe is asked against it: grown by half a cell (in its footprint
+-- only for on, above and below), so a probe anywhere in the cell counts.
+CREATE FUNCTION keqa.anchor_grown(anchor cube, relation text, half double precision) RETURNS cube
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
+    SELECT CASE WHEN relation IN ('on', 'above', 'below') THEN keqa.footprint_grown(anchor, half)
+                ELSE cube_enlarge(anchor, half, 3) END
+$$;
+
+-- The voxel predicate of a relation (contain and holding put the object round the anchor: near it).
+CREATE FUNCTION keqa.point_related(p cube, b cube, relation text) RETURNS boolean
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
+    SELECT CASE relation
+        WHEN 'in' THEN keqa.point_in(p, b)
+        WHEN 'on' THEN keqa.point_on(p, b)
+        WHEN 'above' THEN keqa.point_above(p, b)
+        WHEN 'below' THEN keqa.point_below(p, b)
+        ELSE keqa.point_near(p, b)
+    END
+$$;
+
 -- A planning cell related to an anchor's box as a relevant object would be: the voxel predicate
--- (on, in, near, above, below) holds at some point of the cell. On, above and below are asked at
--- the cell's point nearest the layer they need (the point at the anchor's top height, clamped to
--- the cell; the cell's top; its bottom), against the anchor's footprint grown by half a cell; in and
--- near at its centre against the box grown by half a cell. So a cell that straddles a bed's top
--- holds the layer on it. Contain/holding put the object round the anchor: near it.
+-- holds at the cell's probe against the grown anchor.
 CREATE FUNCTION keqa.cell_related(centre cube, anchor cube, relation text, half double precision)
 RETURNS boolean
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE AS $$
-    SELECT CASE relation
-        WHEN 'in' THEN keqa.point_in(centre, cube_enlarge(anchor, half, 3))
-        WHEN 'on' THEN keqa.point_on(
-            cube(array[cube_ll_coord(centre, 1),
-                       least(greatest(cube_ur_coord(anchor, 2), cube_ll_coord(centre, 2) - half),
-                             cube_ll_coord(centre, 2) + half),
-                       cube_ll_coord(centre, 3)]),
-            keqa.footprint_grown(anchor, half))
-        WHEN 'above' THEN keqa.point_above(
-            cube(array[cube_ll_coord(centre, 1), cube_ll_coord(centre, 2) + half - 0.001, cube_ll_coord(centre, 3)]),
-            keqa.footprint_grown(anchor, half))
-        WHEN 'below' THEN keqa.point_below(
-            cube(array[cube_ll_coord(centre, 1), cube_ll_coord(centre, 2) - half + 0.001, cube_ll_coord(centre, 3)]),
-            keqa.footprint_grown(anchor, half))
-        ELSE keqa.point_near(centre, cube_enlarge(anchor, half, 3))     -- near, contain, holding
-    END
+LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
+    SELECT keqa.point_related(keqa.cell_probe(centre, cube_ur_coord(anchor, 2), relation, half),
+                              keqa.anchor_grown(anchor, relation, half), relation)
 $$;
 
 -- The plan program's triplets (a jsonb array of rows with object1_category, relation,
@@ -65,7 +85,8 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
                          ON o.room_id = p_room AND o.run_id = p_run AND o.category = t.category),
          -- per anchor, only the cells a predicate can reach: 0.25 m and a cell round its box, and
          -- above (below) it the whole height over (under) it
-         reach AS (SELECT a.relation, a.box,
+         reach AS MATERIALIZED (SELECT a.relation, keqa.anchor_grown(a.box, a.relation, cell / 2) AS grown,
+                          cube_ur_coord(a.box, 2) AS top,
                           cube(array[cube_ll_coord(a.box, 1) - 0.25 - cell,
                                      CASE WHEN a.relation = 'above' THEN cube_ur_coord(a.box, 2)
                                           WHEN a.relation = 'below' THEN lo[2]
@@ -77,7 +98,7 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
                                           ELSE cube_ur_coord(a.box, 2) + 0.25 + cell END,
                                      cube_ur_coord(a.box, 3) + 0.25 + cell]) AS near
                      FROM anchors a),
-         cells AS (SELECT r.relation, r.box, ci, cj, ck
+         cells AS (SELECT r.relation, r.grown, r.top, ci, cj, ck
                      FROM reach r,
                           generate_series(greatest(floor((cube_ll_coord(r.near, 1) - lo[1]) / cell)::integer, 0),
                                           least(floor((cube_ur_coord(r.near, 1) - lo[1]) / cell)::integer,
@@ -88,10 +109,13 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
                           generate_series(greatest(floor((cube_ll_coord(r.near, 3) - lo[3]) / cell)::integer, 0),
                                           least(floor((cube_ur_coord(r.near, 3) - lo[3]) / cell)::integer,
                                                 ceil((hi[3] - lo[3]) / cell)::integer - 1)) ck)
+    -- the cell's centre and probe computed once a row (OFFSET 0), so the predicates inline on them
     SELECT DISTINCT c.ci, c.cj, c.ck
-      FROM cells c
-     WHERE keqa.cell_related(cube(array[lo[1] + (c.ci + 0.5) * cell, lo[2] + (c.cj + 0.5) * cell,
-                                        lo[3] + (c.ck + 0.5) * cell]), c.box, c.relation, cell / 2)
+      FROM cells c,
+           LATERAL (SELECT cube(array[lo[1] + (c.ci + 0.5) * cell, lo[2] + (c.cj + 0.5) * cell,
+                                      lo[3] + (c.ck + 0.5) * cell]) AS centre OFFSET 0) m,
+           LATERAL (SELECT keqa.cell_probe(m.centre, c.top, c.relation, cell / 2) AS probe OFFSET 0) p
+     WHERE keqa.point_related(p.probe, c.grown, c.relation)
      ORDER BY 1, 2, 3
 $$;
 

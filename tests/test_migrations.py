@@ -201,6 +201,8 @@ def test_a_command_on_a_database_behind_the_code_says_to_migrate(upgrade_url):
     done = subprocess.run([*KEQA, "memory", "list"], capture_output=True, text=True,
                           env={**os.environ, "KEQA_DATABASE_URL": upgrade_url})
     assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
-    assert "does not exist" in done.stderr and "(1 migration step not applied, from 0018_memory_run_claims): " \
-                                               "run keqa db migrate" in done.stderr, done.stderr
+    names = migrate.steps()
+    behind = len(names) - names.index("0017_keqa_extension_1_5") - 1
+    said = f"({behind} migration step{'s' if behind > 1 else ''} not applied, from 0018_memory_run_claims): "
+    assert "does not exist" in done.stderr and said + "run keqa db migrate" in done.stderr, done.stderr
     migrate.migrate(upgrade_url)

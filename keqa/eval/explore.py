@@ -41,7 +41,7 @@ def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[st
             raise BadInput(f"unknown policy {p!r}", hint="policies: " + ", ".join(POLICY_NAMES))
     chosen = test_rooms(conn, rooms)
     qs = questions(conn, chosen, list(subsets))
-    todo = [(q, p) for p in policies for q in qs]       # a policy over every room, then the next
+    todo = [(q, p) for q in qs for p in policies]       # every policy on a question, then the next: a stopped run compares
     done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s", (name,)).fetchall())
     conn.commit()
     for n, (q, p) in enumerate(todo):

@@ -109,11 +109,16 @@ def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, 
 def build(conn, run: Run, min_voxels: int | None = None, link: int = LINK,
           min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE, min_score: float = MIN_SCORE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
-    # Fresh statistics first: the run's rows all came since autovacuum last looked, and a plan made
-    # on stale ones joined labels to voxels by nested loops over millions of rows.
-    conn.execute("ANALYZE keqa.memory_voxels, keqa.memory_voxel_labels")
-    rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel,
-                                    "share": min_share, "seam": seam_share}).fetchall()
+    with conn.transaction():
+        # The run's rows all came since autovacuum last looked: on statistics that stale, the planner
+        # joined labels to voxels by nested loops over millions of rows. Hash and merge joins are right
+        # for any size of run, and in memory its sorts stay off the disk.
+        conn.execute("SET LOCAL enable_nestloop = off")
+        conn.execute("SET LOCAL work_mem = '64MB'")
+        rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel,
+                                        "share": min_share, "seam": seam_share}).fetchall()
+        conn.execute("RESET enable_nestloop")      # the caller's transaction goes on as it was
+        conn.execute("RESET work_mem")
     objects = [o for o in cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
                if o["score"] >= min_score]
     with conn.transaction():

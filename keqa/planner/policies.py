@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from keqa.agent import GRID, REACH, SAME_OPENABLE, Context, Look, Policy, Step, Stop, openable_in_memory, opening_steps
+from keqa.perception import fusion
 from keqa.planner import mcts, regions as regions_, viewpoints
 
 MIN_GAIN = 3          # cells: a position seeing fewer wanted cells is not worth the walk
@@ -32,9 +33,11 @@ MIN_VIEW_GAIN = 1     # cells: a view at the chosen position is taken when it ad
 
 
 def occupied_voxels(conn, room: str, run_id: int) -> np.ndarray:
-    rows = conn.execute("SELECT i, j, k FROM keqa.memory_voxels_occupied WHERE room_id = %s AND run_id = %s",
-                        (room, run_id)).fetchall()
-    return np.array(rows, dtype=np.int64).reshape(-1, 3)
+    """(N, 3) voxel indices of the run's occupied voxels (read as one array of packed keys: a row each
+    took longer to move than to compute)."""
+    keys = conn.execute("SELECT coalesce(array_agg(keqa.voxel_key(i, j, k)), '{}') FROM keqa.memory_voxels_occupied "
+                        "WHERE room_id = %s AND run_id = %s", (room, run_id), binary=True).fetchone()[0]
+    return fusion.unpack(np.array(keys, dtype=np.int64)).astype(np.int64).reshape(-1, 3)
 
 
 def frontier(observed: np.ndarray, occupied: np.ndarray) -> np.ndarray:

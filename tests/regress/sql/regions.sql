@@ -30,6 +30,14 @@ SELECT count(*) AS cells, min(j) AS lowest, max(j) AS highest
   FROM the_run, keqa.plan_region_cells('FloorPlan301_regress', run_id,
        '[{"object1_category": "Painting", "relation": "above", "object2_category": "Bed"}]',
        ARRAY[-1.0, 0.0, -1.0], ARRAY[3.0, 2.5, 3.0], 0.25);
+-- One cell asked alone (keqa.cell_related) as plan_region_cells asks it: the cell holding the bed's
+-- top is on it, one two cells higher is not (it is above it); a cell beside the bed is near it, one
+-- a metre off is not.
+SELECT keqa.cell_related(cube(ARRAY[0.625, 0.625, 0.625]), cube(ARRAY[0.0, 0.0, 0.0], ARRAY[1.5, 0.6, 2.0]), 'on', 0.125) AS on_top,
+       keqa.cell_related(cube(ARRAY[0.625, 1.125, 0.625]), cube(ARRAY[0.0, 0.0, 0.0], ARRAY[1.5, 0.6, 2.0]), 'on', 0.125) AS on_higher,
+       keqa.cell_related(cube(ARRAY[0.625, 1.125, 0.625]), cube(ARRAY[0.0, 0.0, 0.0], ARRAY[1.5, 0.6, 2.0]), 'above', 0.125) AS above,
+       keqa.cell_related(cube(ARRAY[1.625, 0.375, 0.625]), cube(ARRAY[0.0, 0.0, 0.0], ARRAY[1.5, 0.6, 2.0]), 'near', 0.125) AS near_side,
+       keqa.cell_related(cube(ARRAY[2.125, 0.375, 0.625]), cube(ARRAY[0.0, 0.0, 0.0], ARRAY[1.5, 0.6, 2.0]), 'near', 0.125) AS far_side;
 -- An anchor memory has not perceived leaves all unseen space relevant: it is named, and has no cells.
 SELECT keqa.plan_unanchored('FloorPlan301_regress', run_id,
        '[{"object1_category": "Pillow", "relation": "on", "object2_category": "Bed"},
