@@ -433,6 +433,14 @@ def _decide(conn, policy: Policy, ctx: Context) -> list[Step] | Stop:
                         hint="apply keqa's migrations (keqa db migrate)") from None
 
 
+def _last_pose(conn, run: store.Run) -> tuple[float, float, float, float] | None:
+    """(x, z, yaw, horizon) of the run's last frame."""
+    row = conn.execute("SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s AND run_id = %s "
+                       "ORDER BY step DESC LIMIT 1", (run.room_id, run.run_id)).fetchone()
+    conn.commit()
+    return None if row is None else tuple(float(v) for v in row)
+
+
 def _planned(conn, run: store.Run) -> list[tuple[int, Step]]:
     return [(d, step_of(s)) for d, s in conn.execute(
         "SELECT decision, step FROM keqa.memory_plans WHERE room_id = %s AND run_id = %s ORDER BY seq",
@@ -449,9 +457,13 @@ def _record_plan(conn, run: store.Run, first_seq: int, decision: int, steps: lis
 
 def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxel: float = DEFAULT_VOXEL,
             max_steps: int | None = None, seed: int = 0, resume: int | None = None, perception_flags: dict | None = None,
-            progress=None, before_commit=None, kind: str | None = None) -> Episode:
+            progress=None, before_commit=None, kind: str | None = None, extend: int | None = None) -> Episode:
     """Run ``policy`` in ``room`` into a new memory run (or continue run ``resume``) until it stops or
-    the run holds ``max_steps`` frames; then the run's objects and relations are built."""
+    the run holds ``max_steps`` frames; then the run's objects and relations are built.
+
+    ``extend``: a finished run taken further for another question (several questions in turn): the
+    agent starts where it stopped, with the memory it has; the episode counts only its own frames and
+    moves, and ``max_steps`` is its own budget."""
     from threadpoolctl import threadpool_limits
 
     from keqa.env import make_controller
@@ -462,11 +474,16 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
     started = time.perf_counter()
     conn.commit()
     run = None
+    if resume is not None and extend is not None:
+        raise BadInput("an episode either resumes a stopped run or extends a finished one, not both")
     if resume is not None:
         # claimed (its lock) until it is set done or interrupted, or this connection closes
         run = store.claim(conn, resume, room)
         settings = run.settings
         seed = int(settings.get("seed", seed))
+    elif extend is not None:
+        run = store.claim(conn, extend, room, finished=True)
+        settings = run.settings
     else:
         if room is None:
             raise BadInput("an episode needs a room (--scene ROOM), or a run to resume")
@@ -487,11 +504,12 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         grid = Grid(reach.metadata["actionReturn"])
         camera_height = float(reach.metadata["cameraPosition"]["y"]) - grid.y
         body = _Body(controller, grid, camera_height, sense)
-        if resume is None:
+        if run is None:
             run = store.create_run(conn, room, settings)
         rng = np.random.default_rng(seed)
         plan = _planned(conn, run)
         conn.commit()
+        first_step = run.steps if extend is not None else 0
         opened: list[tuple[float, ...]] = [s.box for _, s in plan if isinstance(s, Open)]
         decision = 1 + max((d for d, _ in plan), default=-1)
         # Resuming: skip the steps whose frames are fused, opening again what was open at that point.
@@ -506,6 +524,13 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                 body.open = None
             else:
                 done_looks += 1
+        if extend is not None:
+            # a finished run closed what it opened, and the agent stands where its last frame was taken
+            body.open = None
+            last = _last_pose(conn, run)
+            if last is not None:
+                body.here = grid.nearest(last[0], last[1])
+                body.event = body._teleport(body.here, last[2], last[3])
         if body.open is not None:
             reopen, body.open = body.open, None
             body.open_(reopen)
@@ -513,7 +538,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         decisions: list[float] = []
         rebuilds: list[float] = []
         stop_reason = None
-        stop_at = max_steps
+        stop_at = None if max_steps is None else first_step + max_steps
         try:
             while True:
                 if stop_at is not None and run.steps >= stop_at:
@@ -573,8 +598,8 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         built = objects.build(conn, run)
         conn.commit()
         store.set_status(conn, run, "done")
-        return Episode(run, stop_reason, run.steps, body.moves, body.moves * GRID, time.perf_counter() - started,
-                       decisions, built, rebuilds)
+        return Episode(run, stop_reason, run.steps - first_step, body.moves, body.moves * GRID,
+                       time.perf_counter() - started, decisions, built, rebuilds)
     finally:
         if controller is not None:
             controller.stop()

@@ -73,16 +73,21 @@ def make_policy(name: str, triplets: list[dict]):
 def explore_and_answer(conn, room: str, question: str, programs: Programs, policy: str = "mcts",
                        perception: str = "gt", max_steps: int | None = None, seed: int = 0,
                        evaluation: str | None = None, question_id: str | None = None,
-                       perception_flags: dict | None = None, reuse_scan: bool = False) -> dict:
+                       perception_flags: dict | None = None, reuse_scan: bool = False,
+                       extend: int | None = None) -> dict:
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
     ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception stands in
-    (its wall time is then not measured: 0)."""
+    (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
+    instead of a new one (the question after another, in the same room)."""
     from keqa import agent
 
     if policy not in POLICY_NAMES:
         raise BadInput(f"unknown policy {policy!r}", hint="policies: " + ", ".join(POLICY_NAMES))
     if programs.plan_sql is None and policy != "full":
         raise BadInput("the planners need the question's plan program")
+    if extend is not None and policy == "full":
+        raise BadInput("the full scan does not depend on the question: it takes no run further",
+                       hint="--policy mcts, greedy or frontier")
     started = time.perf_counter()
     triplets = plan_triplets(conn, programs.plan_sql, room) if policy != "full" else []
     reused = _finished_scan(conn, room, perception, perception_flags) if policy == "full" and reuse_scan else None
@@ -92,7 +97,7 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
         episode = agent.Episode(reused, "scanned", reused.steps, moves, moves * agent.GRID, 0.0, [], {})
     else:
         episode = agent.explore(conn, room, make_policy(policy, triplets), perception=perception,
-                                max_steps=max_steps, seed=seed, perception_flags=perception_flags)
+                                max_steps=max_steps, seed=seed, perception_flags=perception_flags, extend=extend)
     error, answer = None, None
     try:
         answer = answer_on(conn, programs.answer_sql, room, "memory", episode.run.run_id)
@@ -102,7 +107,7 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     wall = time.perf_counter() - started
     settings = {"perception": perception, "flags": perception_flags or {}, "seed": seed, "max_steps": max_steps,
                 "voxel": episode.run.voxel, "policy": episode.run.settings.get("policy_settings", {}),
-                "triplets": len(triplets), "reused_run": reused is not None}
+                "triplets": len(triplets), "reused_run": reused is not None, "extended_run": extend}
     with conn.transaction():
         episode_id = conn.execute(
             """INSERT INTO keqa.episodes (evaluation, room_id, run_id, question_id, question, answer_sql, plan_sql,

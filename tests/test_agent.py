@@ -172,8 +172,32 @@ def test_ask_explore_on_a_test_room_answers_and_says_path_and_stop_reason(url):
     assert "path" in human.stdout and "grid moves" in human.stdout and "stopped:" in human.stdout
 
 
+def test_a_second_question_in_an_open_run_takes_fewer_frames_than_the_first(url):
+    """Questions in turn: the second explores the first's finished run further, from where the agent
+    stopped, and looks only at what its own regions still want; it answers as the ground truth does."""
+    first = subprocess.run([*KEQA, "ask", "How many towels are there in the room?", "--scene", TEST_ROOM, "--explore",
+                            "--json"], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    one = json.loads(first.stdout)
+    question = "Is there a towel in the room?"
+    second = subprocess.run([*KEQA, "ask", question, "--scene", TEST_ROOM, "--explore", "--run", str(one["run"]),
+                             "--json"], capture_output=True, text=True)
+    assert second.returncode == 0, second.stderr
+    two = json.loads(second.stdout)
+    assert two["run"] == one["run"] and two["stop_reason"] == "covered"
+    assert two["frames"] < one["frames"] and two["moves"] <= one["moves"]
+    truth = subprocess.run([*KEQA, "ask", question, "--scene", TEST_ROOM, "--json"], capture_output=True, text=True)
+    assert two["answer"] == json.loads(truth.stdout)["answer"]
+    with psycopg.connect(url) as conn:
+        steps, settings = conn.execute(
+            "SELECT (SELECT count(*) FROM keqa.memory_steps s WHERE s.run_id = e.run_id), e.settings "
+            "FROM keqa.episodes e WHERE episode_id = %s", (two["episode"],)).fetchone()
+    assert steps == one["frames"] + two["frames"] and settings["extended_run"] == one["run"]
+
+
 def test_ask_explore_bad_input_is_one_line(url):
-    for args in (["--explore", "--policy", "nope"], ["--graph", "memory"], ["--explore", "--run", "1"]):
+    for args in (["--explore", "--policy", "nope"], ["--graph", "memory"], ["--explore", "--run", "999999"],
+                 ["--explore", "--policy", "full", "--run", "1"]):
         done = subprocess.run([*KEQA, "ask", "How many towels are there?", "--scene", TEST_ROOM, *args],
                               capture_output=True, text=True)
         assert done.returncode == 2 and "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) <= 2

@@ -16,7 +16,7 @@ def ask(
     question: str = typer.Argument(..., help='The question, e.g. "How many objects used to cut food are there?"'),
     scene: str = typer.Option(..., "--scene", help="The room, e.g. FloorPlan28_v3."),
     graph: str = typer.Option("gt", "--graph", help="gt: the room's ground-truth scene graph; memory: what run "
-                              "--run perceived (with --explore: the run the exploring agent makes)."),
+                              "--run perceived (with --explore: the run the exploring agent makes or extends)."),
     show_sql: bool = typer.Option(False, "--show-sql", help="Print the answer and plan programs too."),
     beam: int = typer.Option(None, "--beam", min=1, max=16, help="Beam width of the grammar-guided search "
                              "(1: greedy; default: keqa's)."),
@@ -26,7 +26,8 @@ def ask(
                                  "on what the agent perceived."),
     policy: str = typer.Option("mcts", "--policy", help="With --explore: mcts, greedy, frontier or full (the full scan)."),
     perception: str = typer.Option("gt", "--perception", help="With --explore: gt, noisy or learned."),
-    run: int = typer.Option(None, "--run", help="With --graph memory: the memory run to answer on."),
+    run: int = typer.Option(None, "--run", help="With --graph memory: the memory run to answer on. With --explore: "
+                            "a finished run to explore further for this question (questions in turn)."),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="With --explore: at most this many frames."),
     seed: int = typer.Option(0, "--seed", help="With --explore: the planner's seed (the same seed, the same episode)."),
 ) -> None:
@@ -91,8 +92,6 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
     from keqa.db import connect, migrate
     from keqa.perception import MODES
 
-    if explore and run is not None:
-        raise BadInput("--explore makes a new run; --run answers on an existing one: give one of them")
     if not explore and run is None:
         raise BadInput("--graph memory needs --run RUN (or --explore to make one)")
     if graph not in ("gt", "memory"):
@@ -106,7 +105,7 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
         programs = answering.programs_for(conn, question, beam)
         if explore:
             out = answering.explore_and_answer(conn, scene, question, programs, policy=policy, perception=perception,
-                                               max_steps=max_steps, seed=seed)
+                                               max_steps=max_steps, seed=seed, extend=run)
             if out["error"]:
                 raise BadInput(out["error"])
             result = out["answer"]

@@ -112,10 +112,11 @@ def _busy(run_id: int) -> KeqaError:
                      hint="wait for it to stop; keqa memory list shows it running until then")
 
 
-def claim(conn, run_id: int | str, room: str | None = None) -> Run:
+def claim(conn, run_id: int | str, room: str | None = None, finished: bool = False) -> Run:
     """Take run ``run_id`` to continue it: its lock, then (held) the checks that it may be resumed,
     the batches a killed process left unfolded folded, and status running. Refused, nothing held,
-    when another process holds it, it is finished, lost its progress, or is no run in ``room``."""
+    when another process holds it, it is finished (unless ``finished``: a done run taken further, for
+    another question), lost its progress, or is no run in ``room``."""
     run = get_run(conn, run_id)
     _own_transaction(conn, "claim")
     if not conn.execute("SELECT keqa.memory_run_try_lock(%s)", (run.run_id,)).fetchone()[0]:
@@ -128,7 +129,7 @@ def claim(conn, run_id: int | str, room: str | None = None) -> Run:
         run.claimed = True
         if room is not None and room != run.room_id:
             raise KeqaError(f"run {run.run_id} is a run in {run.room_id}, not in {room}")
-        if run.status == "done":
+        if run.status == "done" and not finished:
             raise KeqaError(f"run {run.run_id} is finished already", hint=f"keqa memory show {run.run_id}")
         if run.lost:
             raise KeqaError(f"run {run.run_id} cannot be resumed: {run.lost}",

@@ -85,6 +85,11 @@ class PlannerPolicy(Policy):
             self.bounds = regions_.Bounds.of(grid.xz, grid.y)
             self.attempted = np.zeros(self.bounds.shape, dtype=bool)
             self.candidates = viewpoints.candidates(grid.xz)
+            # a run taken further for another question: the views its frames were taken from are taken
+            for x, z, yaw, h in ctx.conn.execute(
+                    "SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s AND run_id = %s",
+                    (ctx.run.room_id, ctx.run.run_id)).fetchall():
+                self.taken.add((grid.nearest(x, z), float(round(yaw) % 360), float(round(h))))
         if ctx.frames == 0:       # first, a look around where it stands
             x, z = map(float, grid.xz[ctx.here])
             for yaw in viewpoints.YAWS:
