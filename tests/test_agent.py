@@ -220,3 +220,72 @@ def test_fusion_packs_voxel_keys_as_the_database_defines_them(conn):
                        "WITH ORDINALITY AS t(i, j, k, n)", (ijk[:, 0].tolist(), ijk[:, 1].tolist(),
                                                             ijk[:, 2].tolist())).fetchone()[0]
     assert sql == pack(ijk).tolist()
+
+
+# ---- keqa eval explore: record, then score ------------------------------------------------------
+
+def test_eval_explore_records_resumes_and_rescores_without_running_twice(url, tmp_path):
+    """Episodes are rows as they finish: --limit stops after one, the next run goes on with the other,
+    a third runs nothing, and --score-only scores the rows (with intervals) into Markdown and CSV."""
+    from keqa.dataset import generate as gen
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "explore", "--name", "tiny", "--rooms", "1", "--subset", "keqa", "--policy", "greedy",
+            "--policy", "frontier", "--max-steps", "13", "--json"]
+
+    def recorded():
+        with psycopg.connect(url) as conn:
+            return conn.execute("SELECT policy, question_id, frames, stop_reason FROM keqa.episodes "
+                                "WHERE evaluation = 'tiny' ORDER BY episode_id").fetchall()
+
+    for n in (1, 2):
+        done = subprocess.run([*base, "--limit", "1"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        rows = recorded()
+        assert [r[0] for r in rows] == ["greedy", "frontier"][:n]
+    assert rows[0][1] == rows[1][1] and all(r[2] <= 13 and r[3] in ("budget", "covered") for r in rows)
+    again = subprocess.run(base, capture_output=True, text=True)
+    assert again.returncode == 0 and recorded() == rows
+    md, table = tmp_path / "t.md", tmp_path / "t.csv"
+    scored = subprocess.run([*base, "--score-only", "--markdown", str(md), "--csv", str(table)],
+                            capture_output=True, text=True)
+    report = json.loads(scored.stdout)
+    assert set(report["policies"]) == {"greedy", "frontier"} and report["common"]["pairs"] == 1
+    for p in report["policies"].values():
+        low, high = p["accuracy_ci"]
+        assert p["episodes"] == 1 and 0.0 <= low <= p["accuracy"] <= high <= 100.0 and high - low > 50
+    assert md.read_text().count("\n") == 4 and table.read_text().splitlines()[0].startswith("policy,rooms,")
+
+
+def test_wilson_interval_and_path_ratio():
+    from keqa.eval.explore import path_ratio, wilson
+
+    low, high = wilson(95, 100)
+    assert (round(low, 1), round(high, 1)) == (88.8, 97.8)
+    assert wilson(10, 10)[1] == 100.0 and wilson(0, 10)[0] == 0.0
+    r = path_ratio([1.0, 2.0, 3.0], [2.0, 4.0, 6.0])
+    assert r["ratio"] == 0.5 and r["ci"] == [0.5, 0.5]
+    assert path_ratio([1.0, 5.0], [2.0, 2.0], seed=1) == path_ratio([1.0, 5.0], [2.0, 2.0], seed=1)
+
+
+def test_eval_turns_asks_in_turn_on_one_run_and_goes_on_from_the_last_turn(url):
+    """Questions in turn: the second question's episode takes the first's run further; a stopped
+    evaluation goes on from its last recorded turn; the score has one row per setting."""
+    from keqa.dataset import generate as gen
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "turns", "--name", "two", "--rooms", "1", "--turns", "2", "--max-steps", "13", "--json"]
+    first = subprocess.run([*base, "--limit", "1"], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    second = subprocess.run(base, capture_output=True, text=True)
+    assert second.returncode == 0, second.stderr
+    with psycopg.connect(url) as conn:
+        rows = conn.execute("SELECT run_id, frames, settings->>'extended_run', question_id FROM keqa.episodes "
+                            "WHERE evaluation = 'two' ORDER BY episode_id").fetchall()
+        steps = conn.execute("SELECT count(*) FROM keqa.memory_steps WHERE run_id = %s", (rows[0][0],)).fetchone()[0]
+    assert len(rows) == 2 and rows[0][0] == rows[1][0] and rows[0][2] is None and rows[1][2] == str(rows[0][0])
+    assert rows[0][3] != rows[1][3] and steps == rows[0][1] + rows[1][1] and rows[1][1] <= 13
+    report = json.loads(second.stdout)
+    assert list(report["settings"]) == ["1", "2"] and report["settings"]["2"]["episodes"] == 2
+    one = report["settings"]["1"]
+    assert one["speed_up"] == 1.0 or (one["path_per_question_m"] == 0 and one["speed_up"] is None)

@@ -145,13 +145,22 @@ def explore(
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of an episode."),
     seed: int = typer.Option(0, "--seed", help="The planners' seed."),
     score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
+    limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now (the next run "
+                              "goes on from there)."),
+    markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
+    csv_file: Path = typer.Option(None, "--csv", help="Also write the table as CSV to this file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """The exploring agent against the full scan on test rooms: episodes recorded, then scored."""
     from keqa.db import migrate
     from keqa.eval import explore as evaluation
 
+    from keqa.paths import writable_file
+
     policies = policy or ["mcts", "greedy", "frontier", "full"]
+    for path, what in ((markdown, "--markdown"), (csv_file, "--csv")):
+        if path is not None:
+            writable_file(path, what)       # before hours of episodes, not after
 
     def progress(done, total, q, p, out):
         if not as_json:
@@ -162,26 +171,82 @@ def explore(
     with connect() as conn:
         if not score_only:
             evaluation.run(conn, name, policies, rooms, tuple(subset or ("keqa", "extension")), perception,
-                           max_steps, seed, progress)
+                           max_steps, seed, progress, limit)
         report = evaluation.score(conn, name)
+    for path, text in ((markdown, evaluation.markdown), (csv_file, evaluation.csv_text)):
+        if path is not None:
+            try:
+                path.write_text(text(report))
+            except OSError as err:
+                raise BadInput(f"cannot write {path}: {err.strerror}") from None
     if as_json:
         print(json.dumps(report, indent=2))
         return
+    if not console.is_terminal:     # fifteen columns: a pipe or a file gets the Markdown table
+        print(f"{name}: first question per test room and subset (answers %, path m)\n")
+        print(evaluation.markdown(report), end="")
     table = Table(title=f"{name}: first question per test room and subset (answers %, path m)")
-    for col in ("policy", "rooms", "questions", *QUESTION_TYPES, "all", "path m", "frames", "stop reasons", "episode s (median)",
-                "decision s (median)"):
+    for col in evaluation.COLUMNS:
         table.add_column(col)
-    for p, r in report["policies"].items():
-        table.add_row(p, str(r["rooms"]), str(r["episodes"]), *[f"{r['by_type'].get(t, float('nan')):.1f}" for t in QUESTION_TYPES], f"{r['accuracy']:.1f}",
-                      f"{r['path_m']:.1f}", f"{r['frames']:.0f}",
-                      ", ".join(f"{k} {v}" for k, v in r["stop_reasons"].items()),
-                      f"{r['episode_wall_s_median']:.1f}",
-                      "-" if r["decision_s_median"] is None else f"{r['decision_s_median']:.2f}")
-    console.print(table)
+    for row in evaluation.table_rows(report):
+        table.add_row(*row)
+    if console.is_terminal:
+        console.print(table)
     common = report["common"]
     if common.get("pairs"):
         console.print(f"on the {common['pairs']} questions every policy has ({', '.join(common['rooms'])}): " + "; ".join(
             f"{p} {c['accuracy']:.1f}% at {c['path_m']:.2f} m" for p, c in common["policies"].items()), highlight=False)
+
+
+@app.command()
+def turns(
+    name: str = typer.Option("turns", "--name", help="The evaluation's name: its episodes are recorded under it, "
+                             "and a second run goes on from the last recorded turn or re-scores it."),
+    rooms: int = typer.Option(20, "--rooms", min=1, help="Test rooms (stratified by room type)."),
+    turns: int = typer.Option(10, "--turns", min=1, max=50, help="Questions asked in turn per room."),
+    subset: str = typer.Option("keqa", "--subset", help="keqa or extension."),
+    policy: str = typer.Option("mcts", "--policy", help="mcts, greedy or frontier."),
+    perception: str = typer.Option("gt", "--perception", help="gt, noisy or learned."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of each question's episode."),
+    seed: int = typer.Option(0, "--seed", help="The planner's seed."),
+    limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now."),
+    score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
+    markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Several questions in turn per test room, each exploring the run the one before it left: accuracy,
+    mean path per question and speed-up for 1, 2, 3, 4, 5 and 10 questions."""
+    from keqa.db import migrate
+    from keqa.errors import BadInput
+    from keqa.eval import turns as evaluation
+
+    from keqa.paths import writable_file
+
+    if subset not in ("keqa", "extension"):
+        raise BadInput(f"unknown subset {subset!r}", hint="keqa or extension")
+    if markdown is not None:
+        writable_file(markdown, "--markdown")
+
+    def progress(room, turn, total, out):
+        if not as_json:
+            console.print(f"{room} question {turn}/{total}: {out['answer']} ({out['stop_reason']}, "
+                          f"{out['path_m']:.2f} m, {out['frames']} frames, {out['wall_s']:.1f} s)", highlight=False)
+
+    migrate.migrate()
+    with connect() as conn:
+        if not score_only:
+            evaluation.run(conn, name, rooms, turns, subset, policy, perception, max_steps, seed, progress, limit)
+        report = evaluation.score(conn, name)
+    if markdown is not None:
+        try:
+            markdown.write_text(evaluation.markdown(report))
+        except OSError as err:
+            raise BadInput(f"cannot write {markdown}: {err.strerror}") from None
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    print(f"{name}: questions in turn per test room ({report['rooms']} rooms)\n")
+    print(evaluation.markdown(report), end="")
 
 
 @app.command()

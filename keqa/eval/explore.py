@@ -15,8 +15,13 @@ answer (keqa.answer.same) by question type, mean path length (metres) and frames
 
 from __future__ import annotations
 
+import csv
+import io
+import math
 import statistics
 from collections import Counter, defaultdict
+
+import numpy as np
 
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
 from keqa.errors import BadInput
@@ -34,8 +39,35 @@ def questions(conn, rooms: list[str], subsets: list[str]) -> list[tuple]:
     return sorted(rows, key=lambda r: (order[r[0]], r[1]))
 
 
+def wilson(right: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95% Wilson score interval of an accuracy, in percent."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = right / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half))
+
+
+BOOTSTRAP = 2000
+
+
+def path_ratio(paths: list[float], reference: list[float], seed: int = 0) -> dict:
+    """Mean path over the reference's mean path on the same questions, with a 95% bootstrap interval
+    (questions resampled ``BOOTSTRAP`` times, seeded)."""
+    a, b = np.asarray(paths, dtype=float), np.asarray(reference, dtype=float)
+    if not len(a) or b.sum() <= 0:
+        return {"ratio": None, "ci": [None, None]}
+    draws = np.random.default_rng(seed).integers(0, len(a), size=(BOOTSTRAP, len(a)))
+    ratios = a[draws].sum(axis=1) / np.maximum(b[draws].sum(axis=1), 1e-9)
+    return {"ratio": float(a.sum() / b.sum()),
+            "ci": [float(np.percentile(ratios, 2.5)), float(np.percentile(ratios, 97.5))]}
+
+
 def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[str, ...] = ("keqa", "extension"),
-        perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None) -> None:
+        perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None,
+        limit: int | None = None) -> int:
+    """Record the episodes not recorded yet (at most ``limit`` of them); how many it ran."""
     for p in policies:
         if p not in POLICY_NAMES:
             raise BadInput(f"unknown policy {p!r}", hint="policies: " + ", ".join(POLICY_NAMES))
@@ -44,14 +76,19 @@ def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[st
     todo = [(q, p) for q in qs for p in policies]       # every policy on a question, then the next: a stopped run compares
     done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s", (name,)).fetchall())
     conn.commit()
+    ran = 0
     for n, (q, p) in enumerate(todo):
         if (q[2], p) in done:
             continue
+        if limit is not None and ran >= limit:
+            break
+        ran += 1
         out = explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
                                  max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
                                  reuse_scan=True)
         if progress is not None:
             progress(n + 1, len(todo), q, p, out)
+    return ran
 
 
 def score(conn, name: str) -> dict:
@@ -80,6 +117,7 @@ def score(conn, name: str) -> dict:
         decisions = [d for r in v for d in (r[10] or [])[1:]]    # the first decision is the look-around
         out["policies"][policy] = {
             "episodes": len(v), "rooms": len({r[11] for r in v}), "accuracy": 100.0 * sum(right) / len(v),
+            "accuracy_ci": list(wilson(sum(right), len(v))),
             "by_type": {t: 100.0 * sum(x) / len(x) for t, x in sorted(per_type.items())},
             "by_subset": {s: 100.0 * sum(ok for r, ok in zip(v, right) if r[1] == s) / max(1, sum(r[1] == s for r in v))
                           for s in sorted({r[1] for r in v})},
@@ -89,9 +127,55 @@ def score(conn, name: str) -> dict:
             "decision_s_median": statistics.median(decisions) if decisions else None}
     # and all of them on the pairs every policy has: one table whose rows compare
     common = set.intersection(*({(r[11], r[1]) for r in v} for v in by.values()))
-    out["common"] = {"pairs": len(common), "rooms": sorted({k[0] for k in common}), "policies": {
-        policy: {"accuracy": 100.0 * sum(same(r[3], r[4]) for r in v if (r[11], r[1]) in common) / len(common),
-                 "path_m": statistics.fmean(r[5] for r in v if (r[11], r[1]) in common),
-                 "frames": statistics.fmean(r[7] for r in v if (r[11], r[1]) in common)}
-        for policy, v in by.items()} if common else {}}
+    out["common"] = {"pairs": len(common), "rooms": sorted({k[0] for k in common}), "policies": {}}
+    on = {policy: {(r[11], r[1]): r for r in v if (r[11], r[1]) in common} for policy, v in by.items()}
+    keys = sorted(common)
+    for policy, rows in on.items():
+        if not rows:
+            continue
+        right = sum(same(rows[k][3], rows[k][4]) for k in keys)
+        out["common"]["policies"][policy] = {
+            "accuracy": 100.0 * right / len(keys), "accuracy_ci": list(wilson(right, len(keys))),
+            "path_m": statistics.fmean(rows[k][5] for k in keys), "frames": statistics.fmean(rows[k][7] for k in keys),
+            "path_vs_full": path_ratio([rows[k][5] for k in keys], [on["full"][k][5] for k in keys])
+            if "full" in on and on["full"] else {"ratio": None, "ci": [None, None]}}
     return out
+
+
+COLUMNS = ("policy", "rooms", "questions", "existence", "counting", "comparing", "enumerating", "all", "all 95% CI",
+           "path m", "path / full scan (95% CI)", "frames", "stop reasons", "episode s (median)", "decision s (median)")
+
+
+def _number(v, digits: int = 1) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
+
+
+def table_rows(report: dict) -> list[list[str]]:
+    """The score as rows of COLUMNS: every policy on the questions all of them finished (so rows compare)."""
+    rows = []
+    common = report["common"]["policies"]
+    for policy, r in report["policies"].items():
+        c = common.get(policy, {})
+        ratio = c.get("path_vs_full", {})
+        rows.append([policy, str(r["rooms"]), str(r["episodes"]),
+                     *[_number(r["by_type"].get(t)) for t in COLUMNS[3:7]], _number(r["accuracy"]),
+                     "–".join(_number(x) for x in r["accuracy_ci"]), _number(r["path_m"], 2),
+                     "–" if ratio.get("ratio") is None else
+                     f"{ratio['ratio']:.2f} ({ratio['ci'][0]:.2f}–{ratio['ci'][1]:.2f})",
+                     _number(r["frames"], 0), ", ".join(f"{k} {v}" for k, v in r["stop_reasons"].items()),
+                     _number(r["episode_wall_s_median"]), _number(r["decision_s_median"], 2)])
+    return rows
+
+
+def markdown(report: dict) -> str:
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(row) + " |" for row in table_rows(report)]
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(report: dict) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(COLUMNS)
+    writer.writerows(table_rows(report))
+    return out.getvalue()
