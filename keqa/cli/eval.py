@@ -164,8 +164,7 @@ def explore(
 
     def progress(done, total, q, p, out):
         if not as_json:
-            console.print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {out['answer']} ({out['stop_reason']}, "
-                          f"{out['path_m']:.2f} m, {out['frames']} frames, {out['wall_s']:.1f} s)", highlight=False)
+            console.print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {_episode_line(out)}", highlight=False)
 
     migrate.migrate()
     with connect() as conn:
@@ -196,6 +195,11 @@ def explore(
     if common.get("pairs"):
         console.print(f"on the {common['pairs']} questions every policy has ({', '.join(common['rooms'])}): " + "; ".join(
             f"{p} {c['accuracy']:.1f}% at {c['path_m']:.2f} m" for p, c in common["policies"].items()), highlight=False)
+
+
+def _episode_line(out: dict) -> str:
+    return (f"{out['answer']} ({out['stop_reason']}, {out['path_m']:.2f} m, {out['frames']} frames, "
+            f"{out['wall_s']:.1f} s)")
 
 
 @app.command()
@@ -229,8 +233,7 @@ def turns(
 
     def progress(room, turn, total, out):
         if not as_json:
-            console.print(f"{room} question {turn}/{total}: {out['answer']} ({out['stop_reason']}, "
-                          f"{out['path_m']:.2f} m, {out['frames']} frames, {out['wall_s']:.1f} s)", highlight=False)
+            console.print(f"{room} question {turn}/{total}: {_episode_line(out)}", highlight=False)
 
     migrate.migrate()
     with connect() as conn:
