@@ -257,6 +257,26 @@ def test_eval_explore_records_resumes_and_rescores_without_running_twice(url, tm
     assert md.read_text().count("\n") == 4 and table.read_text().splitlines()[0].startswith("policy,rooms,")
 
 
+def test_eval_explore_workers_side_by_side_run_each_episode_once(url):
+    """Two worker processes on two episodes: each is run and recorded once, and --limit counts both."""
+    from keqa.dataset import generate as gen
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "explore", "--name", "pair", "--rooms", "1", "--subset", "keqa", "--policy", "greedy",
+            "--policy", "frontier", "--max-steps", "13", "--workers", "2", "--json"]
+    done = subprocess.run([*base, "--limit", "1"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    with psycopg.connect(url) as conn:
+        assert conn.execute("SELECT count(*) FROM keqa.episodes WHERE evaluation = 'pair'").fetchone()[0] == 1
+    done = subprocess.run(base, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["common"]["pairs"] == 1       # nothing but the JSON on stdout
+    with psycopg.connect(url) as conn:
+        rows = conn.execute("SELECT policy, count(*) FROM keqa.episodes WHERE evaluation = 'pair' "
+                            "GROUP BY policy ORDER BY policy").fetchall()
+    assert rows == [("frontier", 1), ("greedy", 1)]
+
+
 def test_wilson_interval_and_path_ratio():
     from keqa.eval.explore import path_ratio, wilson
 

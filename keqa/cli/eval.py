@@ -147,6 +147,8 @@ def explore(
     score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
     limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now (the next run "
                               "goes on from there)."),
+    workers: int = typer.Option(1, "--workers", min=1, max=64, help="Processes running episodes side by side "
+                                "(each episode run once: they hold a lock on what they run)."),
     markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
     csv_file: Path = typer.Option(None, "--csv", help="Also write the table as CSV to this file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -155,6 +157,7 @@ def explore(
     from keqa.db import migrate
     from keqa.eval import explore as evaluation
 
+    from keqa.eval.explore import episode_line
     from keqa.paths import writable_file
 
     policies = policy or ["mcts", "greedy", "frontier", "full"]
@@ -163,14 +166,13 @@ def explore(
             writable_file(path, what)       # before hours of episodes, not after
 
     def progress(done, total, q, p, out):
-        if not as_json:
-            console.print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {_episode_line(out)}", highlight=False)
+        console.print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {episode_line(out)}", highlight=False)
 
     migrate.migrate()
     with connect() as conn:
         if not score_only:
             evaluation.run(conn, name, policies, rooms, tuple(subset or ("keqa", "extension")), perception,
-                           max_steps, seed, progress, limit)
+                           max_steps, seed, None if as_json else progress, limit, workers)
         report = evaluation.score(conn, name)
     for path, text in ((markdown, evaluation.markdown), (csv_file, evaluation.csv_text)):
         if path is not None:
@@ -197,11 +199,6 @@ def explore(
             f"{p} {c['accuracy']:.1f}% at {c['path_m']:.2f} m" for p, c in common["policies"].items()), highlight=False)
 
 
-def _episode_line(out: dict) -> str:
-    return (f"{out['answer']} ({out['stop_reason']}, {out['path_m']:.2f} m, {out['frames']} frames, "
-            f"{out['wall_s']:.1f} s)")
-
-
 @app.command()
 def turns(
     name: str = typer.Option("turns", "--name", help="The evaluation's name: its episodes are recorded under it, "
@@ -223,6 +220,7 @@ def turns(
     from keqa.db import migrate
     from keqa.errors import BadInput
     from keqa.eval import turns as evaluation
+    from keqa.eval.explore import episode_line
 
     from keqa.paths import writable_file
 
@@ -233,7 +231,7 @@ def turns(
 
     def progress(room, turn, total, out):
         if not as_json:
-            console.print(f"{room} question {turn}/{total}: {_episode_line(out)}", highlight=False)
+            console.print(f"{room} question {turn}/{total}: {episode_line(out)}", highlight=False)
 
     migrate.migrate()
     with connect() as conn:

@@ -19,6 +19,8 @@ import csv
 import io
 import math
 import statistics
+import time
+import zlib
 from collections import Counter, defaultdict
 
 import numpy as np
@@ -64,31 +66,115 @@ def path_ratio(paths: list[float], reference: list[float], seed: int = 0) -> dic
             "ci": [float(np.percentile(ratios, 2.5)), float(np.percentile(ratios, 97.5))]}
 
 
+# Session advisory locks of the episodes being run (class; the key is a hash of what is run): a
+# worker takes an episode only when it holds its lock and finds it not recorded, so workers side by
+# side never run one twice. The full scans of a room share one key, so the room is scanned once and
+# its other questions reuse that scan.
+EPISODE_LOCKS = 1801810274
+
+
+def _lock_key(name: str, q: tuple, policy: str) -> int:
+    what = f"{name}/{q[0]}/full" if policy == "full" else f"{name}/{q[2]}/{policy}"
+    return zlib.crc32(what.encode()) - (1 << 31)      # a signed 32-bit key
+
+
 def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[str, ...] = ("keqa", "extension"),
         perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None,
-        limit: int | None = None) -> int:
-    """Record the episodes not recorded yet (at most ``limit`` of them); how many it ran."""
+        limit: int | None = None, workers: int = 1) -> int:
+    """Record the episodes not recorded yet (at most ``limit`` of them), in ``workers`` processes side
+    by side; how many were run."""
     for p in policies:
         if p not in POLICY_NAMES:
             raise BadInput(f"unknown policy {p!r}", hint="policies: " + ", ".join(POLICY_NAMES))
     chosen = test_rooms(conn, rooms)
     qs = questions(conn, chosen, list(subsets))
-    todo = [(q, p) for q in qs for p in policies]       # every policy on a question, then the next: a stopped run compares
-    done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s", (name,)).fetchall())
     conn.commit()
+    todo = [(q, p) for q in qs for p in policies]       # every policy on a question, then the next: a stopped run compares
+    if workers <= 1:
+        return _work(conn, name, todo, perception, max_steps, seed, progress, limit)
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    left = context.Value("i", -1 if limit is None else limit)      # episodes the workers may still run (-1: any)
+    with context.Pool(workers, initializer=_share, initargs=(left,)) as pool:
+        counts = pool.starmap(_worker, [(name, todo, perception, max_steps, seed, progress is not None)] * workers)
+    return sum(counts)
+
+
+_left = None
+
+
+def _share(left) -> None:
+    global _left
+    _left = left
+
+
+def _worker(name, todo, perception, max_steps, seed, verbose) -> int:
+    """One worker process: its own connection, the episodes no other worker holds."""
+    from keqa.db import connect
+
+    progress = None
+    if verbose:
+        def progress(done, total, q, p, out):
+            print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {episode_line(out)}", flush=True)
+    with connect() as conn:
+        return _work(conn, name, todo, perception, max_steps, seed, progress, None)
+
+
+def episode_line(out: dict) -> str:
+    """An episode's outcome in one line: answer, stop reason, path, frames, wall time."""
+    return (f"{out['answer']} ({out['stop_reason']}, {out['path_m']:.2f} m, {out['frames']} frames, "
+            f"{out['wall_s']:.1f} s)")
+
+
+def _take_one(limit: int | None, ran: int) -> bool:
+    """Whether one more episode may run (``limit`` for this process, or the workers' shared count)."""
+    if _left is None:
+        return limit is None or ran < limit
+    with _left.get_lock():
+        if _left.value == 0:
+            return False
+        if _left.value > 0:
+            _left.value -= 1
+        return True
+
+
+def _work(conn, name, todo, perception, max_steps, seed, progress, limit) -> int:
     ran = 0
-    for n, (q, p) in enumerate(todo):
-        if (q[2], p) in done:
-            continue
-        if limit is not None and ran >= limit:
-            break
-        ran += 1
-        out = explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
-                                 max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
-                                 reuse_scan=True)
-        if progress is not None:
-            progress(n + 1, len(todo), q, p, out)
-    return ran
+    while True:
+        done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s",
+                                (name,)).fetchall())
+        conn.commit()
+        pending = [(n, q, p) for n, (q, p) in enumerate(todo) if (q[2], p) not in done]
+        if not pending:
+            return ran
+        took = False
+        for n, q, p in pending:
+            key = _lock_key(name, q, p)
+            if not conn.execute("SELECT pg_try_advisory_lock(%s, %s)", (EPISODE_LOCKS, key)).fetchone()[0]:
+                conn.commit()
+                continue            # another worker runs it (or the room's full scan) now
+            try:
+                conn.commit()
+                if conn.execute("SELECT 1 FROM keqa.episodes WHERE evaluation = %s AND question_id = %s "
+                                "AND policy = %s", (name, q[2], p)).fetchone() is not None:
+                    conn.commit()
+                    continue        # finished by another worker since this one looked
+                conn.commit()
+                if not _take_one(limit, ran):
+                    return ran
+                out = explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
+                                         max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
+                                         reuse_scan=True)
+                ran += 1
+                took = True
+                if progress is not None:
+                    progress(n + 1, len(todo), q, p, out)
+            finally:
+                conn.execute("SELECT pg_advisory_unlock(%s, %s)", (EPISODE_LOCKS, key))
+                conn.commit()
+        if not took:
+            time.sleep(1.0)         # what is left is held by other workers: look again when one finishes
 
 
 def score(conn, name: str) -> dict:
