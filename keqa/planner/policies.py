@@ -85,11 +85,19 @@ class PlannerPolicy(Policy):
             self.bounds = regions_.Bounds.of(grid.xz, grid.y)
             self.attempted = np.zeros(self.bounds.shape, dtype=bool)
             self.candidates = viewpoints.candidates(grid.xz)
-            # a run taken further for another question: the views its frames were taken from are taken
-            for x, z, yaw, h in ctx.conn.execute(
-                    "SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s AND run_id = %s",
-                    (ctx.run.room_id, ctx.run.run_id)).fetchall():
+            # a run taken further for another question: the views its frames were taken from are taken,
+            # and the cells they should have shown are not wanted again
+            before = ctx.conn.execute("SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s "
+                                      "AND run_id = %s", (ctx.run.room_id, ctx.run.run_id)).fetchall()
+            for x, z, yaw, h in before:
                 self.taken.add((grid.nearest(x, z), float(round(yaw) % 360), float(round(h))))
+            if before:
+                caster = viewpoints.Caster(self.bounds, ctx.run.voxel,
+                                           occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
+                nodes, yaws, horizons = (np.array(v) for v in zip(*sorted(self.taken)))
+                shown = viewpoints.gains(caster, viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float)),
+                                         grid.xz, grid.y, ctx.camera_y, np.ones(self.bounds.shape, dtype=bool))
+                self.attempted.ravel()[np.unique(np.concatenate(shown))] = True
         if ctx.frames == 0:       # first, a look around where it stands
             x, z = map(float, grid.xz[ctx.here])
             for yaw in viewpoints.YAWS:
