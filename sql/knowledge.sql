@@ -63,15 +63,19 @@ LANGUAGE sql STABLE PARALLEL SAFE AS $$
 $$;
 
 -- The curated K-EQA graph (migration 0013): the types a reviewed clause selects, found by the
--- phrase a question says ("washing dishes"), then by the stems of its words ("wash dishes"),
--- then by the entity the phrase links to. Each curated triplet is a type's own knowledge, as
--- the review states it: the IsA chains that proposed it are already followed.
+-- phrase a question says ("washing dishes"), then by the lemmas and stems of its words ("wash
+-- dishes", "for washing the dishes"), then by the entity its words link to, then, for a phrase whose
+-- words name no clause the review judged, by the kept clause of the relation nearest in meaning
+-- (keqa.link_by_meaning): a dropped clause still selects nothing. Each curated triplet is a type's
+-- own knowledge, as the review states it: the IsA chains that proposed it are already followed.
 CREATE FUNCTION keqa.curated_categories(relation text, phrase text) RETURNS SETOF text
 LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     -- the relation, the phrase's variants and the entity, each found once; then the entity's types
     WITH q AS MATERIALIZED (
         SELECT keqa.kg_relation($1) AS relation, keqa.normalize_phrase($2) AS norm,
                ARRAY(SELECT keqa.phrase_variants($2)) AS variants
+    ), w AS MATERIALIZED (
+        SELECT l.entity FROM q, keqa.phrase_link($2, q.relation) l
     ), l AS MATERIALIZED (
         SELECT q.relation, coalesce(
             (SELECT k.entity FROM keqa.kg_curated_clauses k
@@ -81,7 +85,10 @@ LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
               WHERE k.verdict = 'keep' AND k.relation = q.relation
                 AND k.phrase_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(q.variants) AS v))
               ORDER BY k.entity LIMIT 1),
-            keqa.word_to_knowledge_graph_entity($2)) AS entity
+            -- the entity its words link to, where the review judged its clause, kept or dropped
+            (SELECT w.entity FROM w WHERE EXISTS (SELECT FROM keqa.kg_curated_clauses k
+                                                   WHERE k.relation = q.relation AND k.entity = w.entity)),
+            (SELECT m.entity FROM keqa.link_by_meaning($2, q.relation) m)) AS entity
           FROM q
     )
     SELECT g.category

@@ -9,12 +9,13 @@
 -- generic plans (plan_cache_mode): each call brings new arrays and phrases, and planning the view
 -- anew for them cost several times what running it does.
 
--- The objects of a category: "salt shakers" -> the ids of the room's SaltShaker objects.
+-- The objects of the categories a phrase names: "salt shakers" -> the ids of the room's SaltShaker
+-- objects; "tables" -> its dining, coffee and side tables, desks and counter tops.
 CREATE FUNCTION keqa.objects_named(phrase text) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
-     WHERE o.category = (SELECT keqa.word_to_scene_object_category($1))
+     WHERE o.category = ANY (ARRAY(SELECT c.category FROM keqa.phrase_categories($1) c))
 $$;
 
 -- Every object of the room ("objects near a sink" starts from all of them).
@@ -64,7 +65,7 @@ $$;
 -- Category sets for plan programs, read against keqa.scene_priori_relations_joint.
 CREATE FUNCTION keqa.categories_named(phrase text) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
-    SELECT coalesce(array_remove(ARRAY[keqa.word_to_scene_object_category($1)], NULL), '{}')
+    SELECT ARRAY(SELECT c.category FROM keqa.phrase_categories($1) c ORDER BY 1)
 $$;
 
 CREATE FUNCTION keqa.categories_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]

@@ -377,6 +377,9 @@ def _execute(conn: psycopg.Connection, sql: str, room: str, graph: str = "gt", r
         raise BadInput(f"the timeout must be a whole number of milliseconds >= 1, not {timeout_ms!r}")
     if conn.info.transaction_status == psycopg.pq.TransactionStatus.INERROR:
         raise KeqaError("the connection's transaction has failed", hint="roll it back before running a program")
+    from keqa.kg import meaning
+
+    meaning.prepare(conn, sql)    # the sandbox cannot embed a phrase no words link; this links it by meaning
     box = sandbox(conn)
     with box.transaction(force_rollback=True), box.cursor(row_factory=tuple_row) as cur:
         try:

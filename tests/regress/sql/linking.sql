@@ -38,3 +38,19 @@ SELECT keqa.word_to_scene_object_category(NULL) AS null_in, keqa.word_to_scene_o
 SELECT count(*) AS edges_still_there FROM keqa.kg_edges;
 -- A NUL byte cannot reach the functions: PostgreSQL refuses it in text.
 SELECT keqa.word_to_knowledge_graph_entity('a' || chr(0));
+
+-- keqa 1.7: lemmas as well as stems, without articles, possessives or a leading "for"/"to".
+SELECT p, keqa.phrase_key(p)
+  FROM unnest(ARRAY['for brushing teeth', 'to brush teeth', 'kept food cold', 'dry your hair', 'for baking',
+                    'the', 'to']) AS p
+ ORDER BY p;
+SELECT p, l.entity, l.how, l.similarity
+  FROM unnest(ARRAY['for brushing teeth', 'brushed teeth', 'kept food cold', 'a game', 'sprots equipment']) AS p,
+       LATERAL keqa.phrase_link(p) l
+ ORDER BY p;
+SELECT keqa.irregular_forms() ->> 'teeth' AS teeth, keqa.irregular_forms() ->> 'left' AS left_means_itself;
+-- A generic noun names every category the graph puts under it; a category's own name, that one.
+SELECT p, array(SELECT c.category || ':' || c.how FROM keqa.phrase_categories(p) c) AS categories
+  FROM unnest(ARRAY['tables', 'a light', 'counter', 'seats', 'kitchen appliances', 'pillows', 'xqzvjk']) AS p
+ ORDER BY p;
+SELECT keqa.categories_named('table') AS table_categories, keqa.categories_named(NULL) AS null_in;
