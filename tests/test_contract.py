@@ -50,6 +50,7 @@ CASES = [
     (["kg", "curate", "load"], [], DOWN, 3, "cannot connect to PostgreSQL"),
     (["kg", "curate", "show"], ["cut food", "-r", "UsedFor"], DOWN, 3, "cannot connect to PostgreSQL"),
     (["kg", "link"], ["a game"], DOWN, 3, "cannot connect to PostgreSQL"),
+    (["kg", "link"], ["cut food", "-r", "NoSuchRelation"], "db", 2, "unknown relation"),
     (["kg", "query"], ["UsedFor", "cut food", "--hops", "0"], {}, 2, "--hops"),
     (["kg", "query"], ["NoSuchRelation", "cut food"], "db", 2, "unknown relation"),
     (["kg", "cypher"], ["RETURN 1 $keqa$"], DOWN, 2, "may not contain $keqa$"),

@@ -127,14 +127,37 @@ def stats(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
 
 
 @app.command()
-def link(phrase: str = typer.Argument(..., help='A phrase as a question says it: "a game", "pillows".')) -> None:
-    """Show the entity and the object category a phrase links to."""
+def link(
+    phrase: str = typer.Argument(..., help='A phrase as a question says it: "a game", "pillows", "for brushing teeth".'),
+    relation: str = typer.Option(None, "--relation", "-r", help="Link as a knowledge clause of this relation "
+                                 "(UsedFor, IsA, ...): the curated graph's clause and its types."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Show how a phrase links: its entity (exact, lemma, spelling or meaning, and how sure), the object
+    categories it names (one by name, a generic noun's set, or none) and, with -r, its curated clause."""
+    from keqa.kg import linking
+
     with connect() as conn:
-        entity, category = conn.execute(
-            "SELECT keqa.word_to_knowledge_graph_entity(%s), keqa.word_to_scene_object_category(%s)",
-            (phrase, phrase)).fetchone()
-    console.print(f"knowledge-graph entity: {entity or '(none close)'}")
-    console.print(f"object category:        {category or '(none close)'}")
+        if relation is not None and conn.execute("SELECT keqa.kg_relation(%s)", (relation,)).fetchone()[0] is None:
+            raise BadInput(f"unknown relation {relation!r}", hint="e.g. UsedFor, IsA, AtLocation, CapableOf")
+        found = linking.link(conn, phrase, relation)
+    if as_json:
+        typer.echo(json.dumps(found, indent=2))
+        return
+    e = found["entity"]
+    if e is None:
+        console.print("knowledge-graph entity: (none close)", highlight=False, soft_wrap=True)
+    else:
+        sure = "" if e["how"] in ("exact", "lemma") else f", similarity {e['similarity']:.2f}"
+        console.print(f"knowledge-graph entity: {e['entity']} ({e['how']}: {e['label']!r}{sure})", highlight=False, soft_wrap=True)
+    c = found["categories"]
+    named = ", ".join(c["categories"]) or "(none)"
+    console.print(f"object categories:      {named}" + (f" ({c['how']})" if c["how"] else ""), highlight=False, soft_wrap=True)
+    if relation is not None:
+        console.print(f"curated {found['clause']['relation']}:{' ' * max(1, 15 - len(found['clause']['relation']))}"
+                      + (", ".join(found["clause"]["categories"]) or "(none)"), highlight=False, soft_wrap=True)
+    if not found["meaning_available"]:
+        console.print("[dim]this database has no pgvector: nothing links by meaning[/dim]")
 
 
 @app.command()
