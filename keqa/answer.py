@@ -36,10 +36,9 @@ class Programs:
 
 
 def programs_for(conn, question: str, beam: int | None = None) -> Programs:
-    from keqa.synth.synthesizer import BEAM, Synthesizer, check_words
+    from keqa.synth.synthesizer import BEAM, Synthesizer, read
 
-    p = Synthesizer.load("pointer", beam=beam or BEAM).one(question)
-    check_words(conn, p.answer_sql)
+    p = read(Synthesizer.load("pointer", beam=beam or BEAM), conn, question)
     return Programs(p.answer_sql, p.plan_sql)
 
 

@@ -61,11 +61,10 @@ def ground_truth_answer(synth, question: str, scene: str, connection) -> dict:
     answer, text, answer_sql, plan_sql. ``connection()`` gives the database's connection as a context;
     a question the model cannot read fails before it is asked for. `keqa serve` answers with this too."""
     from keqa.synth import executor
-    from keqa.synth.synthesizer import check_words
+    from keqa.synth.synthesizer import read
 
-    programs = synth.one(question)
     with connection() as conn:
-        check_words(conn, programs.answer_sql)
+        programs = read(synth, conn, question)
         answer = executor.run_answer(conn, programs.answer_sql, scene, "gt")
         return {"answer": answer, "text": answer_text(conn, answer), "answer_sql": programs.answer_sql,
                 "plan_sql": programs.plan_sql}

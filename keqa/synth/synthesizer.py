@@ -99,9 +99,11 @@ class Synthesizer:
         unread = unread_words(tokens, decoded.spans)
         if unread:
             words = ", ".join(repr(w) for w in unread)
-            return BadInput(f"keqa could not read the word{'s' if len(unread) > 1 else ''} {words} of the question",
-                            hint="its program would leave them out; name objects as AI2-THOR does and ask it the "
-                                 'way the K-EQA questions are asked, e.g. "How many knives are near the sink?"')
+            err = BadInput(f"keqa could not read the word{'s' if len(unread) > 1 else ''} {words} of the question",
+                           hint="its program would leave them out; name objects as AI2-THOR does and ask it the "
+                                'way the K-EQA questions are asked, e.g. "How many knives are near the sink?"')
+            err.words = unread    # what keqa.kg.suggest offers readings for
+            return err
         answer_sql, plan_sql = compile_programs(decoded, tokens)
         return self._checked(answer_sql, plan_sql, decoded.confidence)
 
@@ -122,12 +124,30 @@ KNOWLEDGE_LOOKUP = re.compile(r"keqa\.objects_with\('[A-Za-z]+', '((?:[^']|'')*)
 
 
 def check_words(conn, answer_sql: str) -> None:
-    """An unknown word is an error, not an answer of zero: every object the program names must be
-    an object category, every knowledge phrase an entity of the knowledge graph."""
-    for pattern, function, what in ((NAMED, "word_to_scene_object_category", "no object called"),
-                                    (KNOWLEDGE_LOOKUP, "word_to_knowledge_graph_entity",
-                                     "nothing in its knowledge graph for")):
+    """An unknown word is an error, not an answer of zero: every object the program names must name
+    object categories, every knowledge phrase an entity of the knowledge graph (by words or meaning)."""
+    from keqa.kg import meaning
+
+    meaning.prepare(conn, answer_sql)
+    for pattern, test, what in ((NAMED, "EXISTS (SELECT FROM keqa.phrase_categories(%s))", "no object called"),
+                                (KNOWLEDGE_LOOKUP, "keqa.word_to_knowledge_graph_entity(%s) IS NOT NULL",
+                                 "nothing in its knowledge graph for")):
         for phrase in dict.fromkeys(m.replace("''", "'") for m in pattern.findall(answer_sql)):
-            if conn.execute(f"SELECT keqa.{function}(%s)", (phrase,)).fetchone()[0] is None:
-                raise BadInput(f"keqa knows {what} {phrase!r}",
+            if not conn.execute(f"SELECT {test}", (phrase,)).fetchone()[0]:
+                err = BadInput(f"keqa knows {what} {phrase!r}",
                                hint="name the objects as AI2-THOR does (keqa kg link PHRASE shows what a phrase links to)")
+                err.words = [phrase]
+                raise err
+
+
+def read(synth: Synthesizer, conn, question: str) -> Programs:
+    """The programs of a question whose words all name something; or BadInput that says which words
+    were not understood and, where one reads, the closest reading (keqa.kg.suggest)."""
+    try:
+        programs = synth.one(question)
+        check_words(conn, programs.answer_sql)
+        return programs
+    except BadInput as err:
+        from keqa.kg.suggest import did_you_mean
+
+        raise did_you_mean(conn, synth, question, err) from None
