@@ -1,9 +1,14 @@
 -- The keqa extension 1.7: linking that forgives form and finds meaning (extensions/keqa/keqa--1.6--1.7.sql).
--- Where the server has pgvector, keqa.phrase_embeddings keeps the sentence embeddings (all-MiniLM-L6-v2,
--- unit length) of the graph's phrases and of the phrases questions said, keyed by keqa.normalize_phrase:
--- keqa.kg.meaning writes them, keqa.link_by_meaning reads them. A server without pgvector gets no table,
--- and nothing links by meaning there. The stored phrase keys are made again with 1.7's phrase_key.
+-- kg_entities.lemma_key and kg_curated_clauses.lemma_key: keqa.lemma_key of the label and of a kept
+-- clause's phrase (the words' lemmas' stems), which linking by form compares; `keqa kg import` and
+-- `keqa kg curate load` write them too. Where the server has pgvector, keqa.phrase_embeddings keeps
+-- the sentence embeddings (all-MiniLM-L6-v2, unit length) of the graph's phrases and of the phrases
+-- questions said, keyed by keqa.normalize_phrase: keqa.kg.meaning writes them, keqa.link_by_meaning
+-- reads them. A server without pgvector gets no such table, and nothing links by meaning there.
 -- depends: 0019_keqa_extension_1_6
+
+ALTER TABLE keqa.kg_entities ADD COLUMN lemma_key text;
+ALTER TABLE keqa.kg_curated_clauses ADD COLUMN lemma_key text;
 
 DO $$
 BEGIN
@@ -24,9 +29,7 @@ $$;
 
 ALTER EXTENSION keqa UPDATE TO '1.7';
 
-UPDATE keqa.kg_entities SET match_key = keqa.phrase_key(label)
- WHERE match_key IS DISTINCT FROM keqa.phrase_key(label);
-UPDATE keqa.category_forms SET match_key = keqa.phrase_key(form)
- WHERE match_key IS DISTINCT FROM keqa.phrase_key(form);
-UPDATE keqa.kg_curated_clauses SET phrase_key = keqa.phrase_key(phrase)
- WHERE phrase IS NOT NULL AND phrase_key IS DISTINCT FROM keqa.phrase_key(phrase);
+UPDATE keqa.kg_entities SET lemma_key = keqa.lemma_key(label);
+UPDATE keqa.kg_curated_clauses SET lemma_key = keqa.lemma_key(phrase) WHERE verdict = 'keep';
+CREATE INDEX kg_entities_lemma_key ON keqa.kg_entities (lemma_key);
+CREATE INDEX kg_curated_clauses_lemma_key ON keqa.kg_curated_clauses (relation, lemma_key) WHERE verdict = 'keep';

@@ -83,7 +83,7 @@ LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
               ORDER BY (k.phrase_norm = q.norm) DESC, k.entity LIMIT 1),
             (SELECT k.entity FROM keqa.kg_curated_clauses k
               WHERE k.verdict = 'keep' AND k.relation = q.relation
-                AND k.phrase_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(q.variants) AS v))
+                AND k.lemma_key = ANY (ARRAY(SELECT keqa.lemma_key(v) FROM unnest(q.variants) AS v))
               ORDER BY k.entity LIMIT 1),
             -- the entity its words link to, where the review judged its clause, kept or dropped
             (SELECT w.entity FROM w WHERE EXISTS (SELECT FROM keqa.kg_curated_clauses k

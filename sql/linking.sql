@@ -93,17 +93,26 @@ LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
     }'::jsonb
 $$;
 
--- The key two phrases that say the same words share: each word's lemma's stem, as english_stem gives
--- it (a stop word stays itself), without articles and possessives ("dry your hair" = "dry hair") or a
--- leading "for" or "to" of purpose ("for baking" = "bake", "to brush teeth" = "brushing teeth").
+-- The stems of the words of a phrase, as english_stem gives them; a stop word stays itself.
 CREATE FUNCTION keqa.phrase_key(phrase text) RETURNS text
+LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
+    SELECT string_agg(coalesce((ts_lexize('english_stem', word))[1], word), ' ' ORDER BY n)
+      FROM regexp_split_to_table(keqa.normalize_phrase(phrase), ' ') WITH ORDINALITY AS t(word, n)
+$$;
+
+-- The key two phrases that say the same words in any form share (kg_entities.lemma_key and
+-- kg_curated_clauses.lemma_key, migration 0020): each word's lemma's stem, as english_stem gives
+-- it (a stop word stays itself), without articles and possessives ("dry your hair" = "dry hair"; not
+-- "its", which is also "it's" without its apostrophe) or a leading "for" or "to" of purpose ("for
+-- baking" = "bake", "to brush teeth" = "brushing teeth").
+CREATE FUNCTION keqa.lemma_key(phrase text) RETURNS text
 LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT string_agg(coalesce((ts_lexize('english_stem', w.lemma))[1], w.lemma), ' ' ORDER BY w.n)
       FROM (SELECT t.n, coalesce(keqa.irregular_forms() ->> t.word, t.word) AS lemma
               FROM regexp_split_to_table(regexp_replace(keqa.normalize_phrase(phrase), '^(for|to) (?=.)', ''), ' ')
                    WITH ORDINALITY AS t(word, n)
-             WHERE t.word NOT IN ('a', 'an', 'the', 'my', 'your', 'his', 'her', 'its', 'our', 'their', 'ones',
-                                  'someones', 'somebodys', 'yours')) w
+             WHERE t.word NOT IN ('a', 'an', 'the', 'my', 'your', 'his', 'her', 'our', 'their', 'ones',
+                                  'someones', 'somebodys')) w
 $$;
 
 -- Linking by meaning: the similarity (cosine, of all-MiniLM-L6-v2's sentence embeddings) a graph
@@ -178,7 +187,7 @@ BEGIN
     RETURN QUERY
     SELECT e.entity, e.label, 'lemma', 1::real
       FROM keqa.kg_entities e
-     WHERE e.match_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v))
+     WHERE e.lemma_key = ANY (ARRAY(SELECT keqa.lemma_key(v) FROM unnest(variants) AS v))
      ORDER BY e.degree DESC, length(e.label), e.entity
      LIMIT 1;
     IF FOUND THEN
@@ -280,12 +289,12 @@ BEGIN
         RETURN;
     END IF;
     variants := ARRAY(SELECT keqa.phrase_variants(norm));
-    keys := ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v);
+    keys := ARRAY(SELECT keqa.lemma_key(v) FROM unnest(variants) AS v);
     RETURN QUERY
     SELECT DISTINCT g.category, 'reviewed'
       FROM keqa.kg_curated_clauses k
       JOIN keqa.knowledge_graph_curated g ON g.relation = k.relation AND g.entity = k.entity
-     WHERE k.verdict = 'keep' AND k.relation = '/r/IsA' AND (k.phrase_norm = ANY (variants) OR k.phrase_key = ANY (keys))
+     WHERE k.verdict = 'keep' AND k.relation = '/r/IsA' AND (k.phrase_norm = ANY (variants) OR k.lemma_key = ANY (keys))
      ORDER BY 1;
     IF FOUND THEN
         RETURN;

@@ -67,7 +67,11 @@ def test_kg_link_and_query(db_url):
 def test_odd_phrases_are_answered_not_crashed(db_url, phrase):
     done = keqa("kg", "link", phrase)
     assert done.returncode == 0, done.stderr
-    assert "(none close)" in done.stdout and "Traceback" not in done.stderr
+    assert "Traceback" not in done.stderr
+    if phrase.startswith("it's"):   # "quoted", a form of "quote": linking forgives form
+        assert "/c/en/quote (lemma: 'quote')" in done.stdout
+    else:
+        assert "(none close)" in done.stdout
 
 
 def test_db_psql_has_the_search_path(db_url):

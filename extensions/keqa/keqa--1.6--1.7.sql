@@ -1,5 +1,5 @@
 -- keqa 1.6 -> 1.7: linking that forgives form and finds meaning (sql/linking.sql, sql/knowledge.sql,
--- sql/scene_graph.sql). Phrase keys compare lemmas (keqa.irregular_forms) without articles,
+-- sql/scene_graph.sql). keqa.lemma_key compares lemmas (keqa.irregular_forms) without articles,
 -- possessives or a leading "for"/"to"; keqa.phrase_link says how a phrase linked and how sure it is,
 -- and links by meaning (keqa.link_by_meaning, over the sentence embeddings of migration 0020) where
 -- no words match; a generic noun names every category the graph puts under it (keqa.phrase_categories),
@@ -48,17 +48,19 @@ LANGUAGE sql IMMUTABLE PARALLEL SAFE AS $$
     }'::jsonb
 $$;
 
--- The key two phrases that say the same words share: each word's lemma's stem, as english_stem gives
--- it (a stop word stays itself), without articles and possessives ("dry your hair" = "dry hair") or a
--- leading "for" or "to" of purpose ("for baking" = "bake", "to brush teeth" = "brushing teeth").
-CREATE OR REPLACE FUNCTION keqa.phrase_key(phrase text) RETURNS text
+-- The key two phrases that say the same words in any form share (kg_entities.lemma_key and
+-- kg_curated_clauses.lemma_key, migration 0020): each word's lemma's stem, as english_stem gives
+-- it (a stop word stays itself), without articles and possessives ("dry your hair" = "dry hair"; not
+-- "its", which is also "it's" without its apostrophe) or a leading "for" or "to" of purpose ("for
+-- baking" = "bake", "to brush teeth" = "brushing teeth").
+CREATE FUNCTION keqa.lemma_key(phrase text) RETURNS text
 LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT string_agg(coalesce((ts_lexize('english_stem', w.lemma))[1], w.lemma), ' ' ORDER BY w.n)
       FROM (SELECT t.n, coalesce(keqa.irregular_forms() ->> t.word, t.word) AS lemma
               FROM regexp_split_to_table(regexp_replace(keqa.normalize_phrase(phrase), '^(for|to) (?=.)', ''), ' ')
                    WITH ORDINALITY AS t(word, n)
-             WHERE t.word NOT IN ('a', 'an', 'the', 'my', 'your', 'his', 'her', 'its', 'our', 'their', 'ones',
-                                  'someones', 'somebodys', 'yours')) w
+             WHERE t.word NOT IN ('a', 'an', 'the', 'my', 'your', 'his', 'her', 'our', 'their', 'ones',
+                                  'someones', 'somebodys')) w
 $$;
 
 -- Linking by meaning: the similarity (cosine, of all-MiniLM-L6-v2's sentence embeddings) a graph
@@ -133,7 +135,7 @@ BEGIN
     RETURN QUERY
     SELECT e.entity, e.label, 'lemma', 1::real
       FROM keqa.kg_entities e
-     WHERE e.match_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v))
+     WHERE e.lemma_key = ANY (ARRAY(SELECT keqa.lemma_key(v) FROM unnest(variants) AS v))
      ORDER BY e.degree DESC, length(e.label), e.entity
      LIMIT 1;
     IF FOUND THEN
@@ -185,12 +187,12 @@ BEGIN
         RETURN;
     END IF;
     variants := ARRAY(SELECT keqa.phrase_variants(norm));
-    keys := ARRAY(SELECT keqa.phrase_key(v) FROM unnest(variants) AS v);
+    keys := ARRAY(SELECT keqa.lemma_key(v) FROM unnest(variants) AS v);
     RETURN QUERY
     SELECT DISTINCT g.category, 'reviewed'
       FROM keqa.kg_curated_clauses k
       JOIN keqa.knowledge_graph_curated g ON g.relation = k.relation AND g.entity = k.entity
-     WHERE k.verdict = 'keep' AND k.relation = '/r/IsA' AND (k.phrase_norm = ANY (variants) OR k.phrase_key = ANY (keys))
+     WHERE k.verdict = 'keep' AND k.relation = '/r/IsA' AND (k.phrase_norm = ANY (variants) OR k.lemma_key = ANY (keys))
      ORDER BY 1;
     IF FOUND THEN
         RETURN;
@@ -240,7 +242,7 @@ LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
               ORDER BY (k.phrase_norm = q.norm) DESC, k.entity LIMIT 1),
             (SELECT k.entity FROM keqa.kg_curated_clauses k
               WHERE k.verdict = 'keep' AND k.relation = q.relation
-                AND k.phrase_key = ANY (ARRAY(SELECT keqa.phrase_key(v) FROM unnest(q.variants) AS v))
+                AND k.lemma_key = ANY (ARRAY(SELECT keqa.lemma_key(v) FROM unnest(q.variants) AS v))
               ORDER BY k.entity LIMIT 1),
             -- the entity its words link to, where the review judged its clause, kept or dropped
             (SELECT w.entity FROM w WHERE EXISTS (SELECT FROM keqa.kg_curated_clauses k

@@ -1,12 +1,6 @@
 -- keqa 1.7 -> 1.6: linking by words as 1.6 had it; one category per phrase.
 \echo Use "ALTER EXTENSION keqa UPDATE TO '1.6'" to load this file. \quit
 
-CREATE OR REPLACE FUNCTION keqa.phrase_key(phrase text) RETURNS text
-LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
-    SELECT string_agg(coalesce((ts_lexize('english_stem', word))[1], word), ' ' ORDER BY n)
-      FROM regexp_split_to_table(keqa.normalize_phrase(phrase), ' ') WITH ORDINALITY AS t(word, n)
-$$;
-
 CREATE OR REPLACE FUNCTION keqa.word_to_knowledge_graph_entity(phrase text) RETURNS text
 LANGUAGE plpgsql STABLE PARALLEL SAFE
 -- the trigram index then skips what could never pass the 0.6 test below
@@ -83,4 +77,5 @@ DROP FUNCTION keqa.phrase_link(text, text);
 DROP FUNCTION keqa.link_by_meaning(text, text);
 DROP FUNCTION keqa.meaning_targets();
 DROP FUNCTION keqa.meaning_floor();
+DROP FUNCTION keqa.lemma_key(text);
 DROP FUNCTION keqa.irregular_forms();

@@ -203,6 +203,8 @@ def load(conn, clauses: list[Clause] | None = None) -> dict:
     conn.execute("""UPDATE keqa.kg_curated_clauses
                        SET phrase_norm = keqa.normalize_phrase(phrase), phrase_key = keqa.phrase_key(phrase)
                      WHERE verdict = 'keep'""")
+    if has_lemma_keys(conn):
+        conn.execute("UPDATE keqa.kg_curated_clauses SET lemma_key = keqa.lemma_key(phrase) WHERE verdict = 'keep'")
     # A question's phrase must say one clause: two kept clauses of a relation never share it.
     clash = conn.execute("""
         SELECT r.name, k.phrase_norm, array_agg(k.entity ORDER BY k.entity)
@@ -223,6 +225,12 @@ def load(conn, clauses: list[Clause] | None = None) -> dict:
 def has_tables(conn) -> bool:
     """Whether the schema has the curated graph (migration 0013): an import at an older step has none."""
     return conn.execute("SELECT to_regclass('keqa.kg_curated_clauses') IS NOT NULL").fetchone()[0]
+
+
+def has_lemma_keys(conn) -> bool:
+    """Whether the schema has the lemma keys of linking by form (migration 0020)."""
+    return conn.execute("SELECT EXISTS (SELECT FROM information_schema.columns WHERE table_schema = 'keqa' "
+                        "AND table_name = 'kg_curated_clauses' AND column_name = 'lemma_key')").fetchone()[0]
 
 
 def load_if_missing(conn) -> dict | None:

@@ -194,7 +194,8 @@ def _load(conn, accepted, rejected, categories, forms, progress) -> None:
          WHERE d.entity = n.entity""")
     bar.update()
     # Word linking compares stems computed by the extension itself, so data and queries agree.
-    conn.execute("UPDATE keqa.kg_entities SET match_key = keqa.phrase_key(label)")
+    conn.execute("UPDATE keqa.kg_entities SET match_key = keqa.phrase_key(label)"
+                 + (", lemma_key = keqa.lemma_key(label)" if curate.has_lemma_keys(conn) else ""))
     conn.execute("ANALYZE keqa.kg_entities")
     conn.execute("ANALYZE keqa.kg_edges")
     bar.update()

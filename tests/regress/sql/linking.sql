@@ -40,7 +40,7 @@ SELECT count(*) AS edges_still_there FROM keqa.kg_edges;
 SELECT keqa.word_to_knowledge_graph_entity('a' || chr(0));
 
 -- keqa 1.7: lemmas as well as stems, without articles, possessives or a leading "for"/"to".
-SELECT p, keqa.phrase_key(p)
+SELECT p, keqa.lemma_key(p)
   FROM unnest(ARRAY['for brushing teeth', 'to brush teeth', 'kept food cold', 'dry your hair', 'for baking',
                     'the', 'to']) AS p
  ORDER BY p;
