@@ -36,9 +36,11 @@ class Programs:
 
 
 def programs_for(conn, question: str, beam: int | None = None) -> Programs:
+    from contextlib import nullcontext
+
     from keqa.synth.synthesizer import BEAM, Synthesizer, read
 
-    p = read(Synthesizer.load("pointer", beam=beam or BEAM), conn, question)
+    p = read(Synthesizer.load("pointer", beam=beam or BEAM), question, lambda: nullcontext(conn))
     return Programs(p.answer_sql, p.plan_sql)
 
 

@@ -63,8 +63,8 @@ def ground_truth_answer(synth, question: str, scene: str, connection) -> dict:
     from keqa.synth import executor
     from keqa.synth.synthesizer import read
 
+    programs = read(synth, question, connection)
     with connection() as conn:
-        programs = read(synth, conn, question)
         answer = executor.run_answer(conn, programs.answer_sql, scene, "gt")
         return {"answer": answer, "text": answer_text(conn, answer), "answer_sql": programs.answer_sql,
                 "plan_sql": programs.plan_sql}

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from keqa.errors import BadInput
+from keqa.errors import BadInput, KeqaError
 from keqa.synth import executor
 from keqa.synth.actions import compile_programs, tokenize
 from keqa.synth.pointer import beam_decode
@@ -140,14 +140,24 @@ def check_words(conn, answer_sql: str) -> None:
                 raise err
 
 
-def read(synth: Synthesizer, conn, question: str) -> Programs:
+def read(synth: Synthesizer, question: str, connection) -> Programs:
     """The programs of a question whose words all name something; or BadInput that says which words
-    were not understood and, where one reads, the closest reading (keqa.kg.suggest)."""
+    were not understood and, where one reads, the closest reading (keqa.kg.suggest). The question is
+    read before the database (``connection()``, a connection as a context) is asked anything."""
+    from keqa.kg.suggest import did_you_mean
+
     try:
         programs = synth.one(question)
-        check_words(conn, programs.answer_sql)
-        return programs
     except BadInput as err:
-        from keqa.kg.suggest import did_you_mean
-
-        raise did_you_mean(conn, synth, question, err) from None
+        try:
+            with connection() as conn:
+                suggested = did_you_mean(conn, synth, question, err)
+        except KeqaError:       # no database to find a reading in: the refusal as it is
+            raise err from None
+        raise suggested from None
+    with connection() as conn:
+        try:
+            check_words(conn, programs.answer_sql)
+        except BadInput as err:
+            raise did_you_mean(conn, synth, question, err) from None
+    return programs
