@@ -167,9 +167,9 @@ $$;
 -- for a generic noun, every category the knowledge graph puts under it: the types of the reviewed
 -- IsA clause it says ("seat": reviewed), else the categories one IsA edge below the entity its
 -- words name, from the entity of a category's name or of its head noun ("table" -> CoffeeTable,
--- CounterTop, Desk, DiningTable, SideTable; "light" -> Candle and, by "lamp", the lamps: generic),
--- else the categories of the entity nearest in meaning (meaning). Longer IsA chains wander
--- ("computer" two edges up has the blinds, by "screen").
+-- CounterTop, Desk, DiningTable, SideTable; "light" -> Candle and, by "lamp", the lamps: generic).
+-- Longer IsA chains wander ("computer" two edges up has the blinds, by "screen"). Object names link
+-- by their words only: a name nothing matches ("a knife'); DROP TABLE ...") names no object.
 CREATE FUNCTION keqa.phrase_categories(phrase text) RETURNS TABLE (category text, how text)
 LANGUAGE plpgsql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
 DECLARE
@@ -197,7 +197,7 @@ BEGIN
     IF FOUND THEN
         RETURN;
     END IF;
-    SELECT * INTO linked FROM keqa.phrase_link(norm) l LIMIT 1;
+    SELECT * INTO linked FROM keqa.phrase_link(norm) l WHERE l.how <> 'meaning' LIMIT 1;
     RETURN QUERY
     SELECT c.category, 'generic' FROM (
         SELECT f.category FROM keqa.category_forms f WHERE f.kind = 'fallback' AND f.form = ANY (variants)
@@ -208,15 +208,6 @@ BEGIN
         SELECT e.category FROM keqa.category_entities e
           JOIN keqa.knowledge_graph_relations k ON k.entity1 = e.entity AND k.relation = '/r/IsA'
          WHERE linked.how IN ('exact', 'lemma') AND k.entity2 = linked.entity) c
-     ORDER BY 1;
-    IF FOUND OR linked.how IS DISTINCT FROM 'meaning' THEN
-        RETURN;
-    END IF;
-    RETURN QUERY
-    SELECT c.category, 'meaning' FROM (
-        SELECT e.category FROM keqa.category_entities e WHERE e.entity = linked.entity AND e.kind = 'exact'
-        UNION
-        SELECT g.category FROM keqa.knowledge_graph_curated g WHERE g.relation = '/r/IsA' AND g.entity = linked.entity) c
      ORDER BY 1;
 END
 $$;

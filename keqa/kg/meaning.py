@@ -21,7 +21,7 @@ import psycopg
 DIMENSIONS = 384
 BATCH = 64
 
-# The phrases an answer or plan program quotes: (relation or None, phrase).
+# The phrases an answer or plan program quotes: (relation, or '' for an object's name, phrase).
 _QUOTED = re.compile(r"keqa\.(?:objects|categories)_(?:named\(|with\('([A-Za-z]+)', )'((?:[^']|'')*)'")
 
 _ready: set[tuple[str, str | None, str]] = set()   # (database, relation, phrase) known to need nothing
@@ -53,11 +53,18 @@ def available(conn) -> bool:
     return conn.execute("SELECT to_regclass('keqa.phrase_embeddings') IS NOT NULL").fetchone()[0]
 
 
+_own: dict[str, psycopg.Connection] = {}
+
+
 def _writer(conn) -> psycopg.Connection:
-    """A connection of its own to the caller's database: embeddings are committed for the sandbox
-    to read, without committing (or disturbing) the caller's transaction."""
-    return psycopg.connect(psycopg.conninfo.make_conninfo(conn.info.dsn, password=conn.info.password or None),
-                           autocommit=True)
+    """A connection of its own to the caller's database (one per database, kept): embeddings are
+    committed for the sandbox to read, and the caller's transaction is neither begun nor disturbed."""
+    key = conn.info.dsn
+    own = _own.get(key)
+    if own is None or own.closed:
+        own = _own[key] = psycopg.connect(
+            psycopg.conninfo.make_conninfo(key, password=conn.info.password or None), autocommit=True)
+    return own
 
 
 def embed_graph(conn) -> int:
@@ -85,29 +92,29 @@ def embed_phrase(conn, phrase: str) -> bool:
 def _store(conn, norms: list[str], vectors: list[str]) -> None:
     if not norms:
         return
-    with _writer(conn) as w, w.cursor() as cur:
+    with _writer(conn).cursor() as cur:
         cur.executemany("INSERT INTO keqa.phrase_embeddings (phrase_norm, embedding) VALUES (%s, %s::vector) "
                         "ON CONFLICT (phrase_norm) DO NOTHING", list(zip(norms, vectors)))
 
 
 def prepare(conn, sql: str) -> None:
-    """Before a program runs: embed each phrase it quotes that links by no words (and the graph's
-    phrases, once), so that the program's look-ups can link it by meaning."""
+    """Before a program runs: embed each knowledge phrase it quotes that links by no words (and the
+    graph's phrases, once), so that the program's look-ups can link it by meaning. On a connection
+    of its own: the caller's stays as it was."""
     key = conn.info.dsn
-    quoted = [(rel or None, phrase.replace("''", "'")) for rel, phrase in _QUOTED.findall(sql)]
+    quoted = [(rel, phrase.replace("''", "'")) for rel, phrase in _QUOTED.findall(sql) if rel]
     todo = [q for q in dict.fromkeys(quoted) if (key, *q) not in _ready]
     if not todo:
         return
     try:
-        # a savepoint: whatever fails here leaves the caller's transaction as it was
-        with conn.transaction():
-            unlinked = _unlinked(conn, todo) if available(conn) else []
+        own = _writer(conn)
+        unlinked = _unlinked(own, todo) if available(own) else []
+        if unlinked:
+            embed_graph(own)
+            for _, phrase in unlinked:
+                embed_phrase(own, phrase)
     except (psycopg.Error, ValueError):     # a phrase PostgreSQL cannot take (a NUL byte) links nowhere
         return
-    if unlinked:
-        embed_graph(conn)
-        for _, phrase in unlinked:
-            embed_phrase(conn, phrase)
     _ready.update((key, *q) for q in todo)
 
 
@@ -118,6 +125,5 @@ def _unlinked(conn, todo: list[tuple[str | None, str]]) -> list[tuple[str | None
             WHERE keqa.normalize_phrase(p.phrase) IS NOT NULL
               AND NOT EXISTS (SELECT FROM keqa.phrase_embeddings e
                                WHERE e.phrase_norm = keqa.normalize_phrase(p.phrase))
-              AND CASE WHEN p.relation IS NULL THEN NOT EXISTS (SELECT FROM keqa.phrase_categories(p.phrase))
-                       ELSE NOT EXISTS (SELECT FROM keqa.curated_categories(p.relation, p.phrase)) END""",
+              AND NOT EXISTS (SELECT FROM keqa.curated_categories(p.relation, p.phrase))""",
         ([r for r, _ in todo], [p for _, p in todo])).fetchall()
