@@ -118,10 +118,13 @@ def _valid(q: Question, answer, room: RoomGraph) -> bool:
 _context: Context | None = None
 
 
-def _init_worker(context: Context, url: str) -> None:
+def _init_worker(context: Context, url: str | None) -> None:
+    """A worker's context; a spawned worker connects to the caller's database by its URL (in this
+    process, url None: the caller's own setting stands, and is left as it was)."""
     global _context
     _context = context
-    os.environ["KEQA_DATABASE_URL"] = url
+    if url is not None:
+        os.environ["KEQA_DATABASE_URL"] = url
 
 
 def _candidates(room_batch: list[str]) -> list[tuple[str, str, str, dict[int, tuple[str, str]]]]:
@@ -243,7 +246,7 @@ def _map(fn, batches, workers: int, context: Context, url: str, desc: str, progr
     bar = tqdm(total=sum(len(b) for b in batches), desc=desc, unit=" rooms", disable=not progress)
     results = []
     if workers <= 1:
-        _init_worker(context, url)
+        _init_worker(context, None)
         for b in batches:
             results.extend(fn(b))
             bar.update(len(b))
