@@ -83,6 +83,11 @@ def session(db_url, room):
 
 @pytest.fixture(scope="module")
 def before(session):
+    from keqa.kg import meaning
+
+    if meaning.available(session):
+        meaning.embed_graph(session)    # the graph's own phrases, once, from the graph: not the fuzzing's
+        session.commit()
     return writes(session)
 
 

@@ -97,52 +97,46 @@ def test_on_the_table_covers_every_table_category_in_a_real_room(conn, room):
 
 # -- meaning ----------------------------------------------------------------------------------------
 
-needs_vector = pytest.mark.skipif("not meaning_available()", reason="the server has no pgvector")
+@pytest.fixture
+def needs_vector(conn):
+    """Skip where the test session's server has no pgvector (asked of that server, once it is up)."""
+    if not meaning.available(conn):
+        pytest.skip("the server has no pgvector")
 
 
-def meaning_available():
-    from keqa.db import database_url
-
-    with psycopg.connect(database_url()) as c:
-        return meaning.available(c)
-
-
-@needs_vector
-def test_a_phrase_no_words_match_links_by_meaning(conn):
+def test_a_phrase_no_words_match_links_by_meaning(conn, needs_vector):
     found = linking.link(conn, "chopping veggies", "UsedFor")
     assert found["entity"]["how"] == "meaning" and found["entity"]["entity"] == "/c/en/chopping_vegetables"
     assert found["entity"]["similarity"] >= found["meaning_floor"]
     assert found["clause"]["categories"] == ["Knife"]
 
 
-@needs_vector
-def test_a_phrase_with_nothing_close_enough_links_to_nothing(conn):
+def test_a_phrase_with_nothing_close_enough_links_to_nothing(conn, needs_vector):
     for phrase in ("zorblax quux", "launching a rocket into orbit"):
         found = linking.link(conn, phrase, "UsedFor")
         assert found["entity"] is None and found["categories"]["categories"] == [], phrase
         assert found["clause"]["categories"] == []
+        norm, vector = meaning.embed_asked(conn, phrase)
         nearest = conn.execute(
-            """SELECT max(1 - (e.embedding OPERATOR(public.<=>) q.embedding)) FROM keqa.phrase_embeddings q,
-                      keqa.meaning_targets() t JOIN keqa.phrase_embeddings e ON e.phrase_norm = t.phrase_norm
-                WHERE q.phrase_norm = keqa.normalize_phrase(%s)""", (phrase,)).fetchone()[0]
+            """SELECT max(1 - (e.embedding OPERATOR(public.<=>) %s::public.vector))
+                 FROM keqa.meaning_targets() t JOIN keqa.phrase_embeddings e ON e.phrase_norm = t.phrase_norm""",
+            (vector,)).fetchone()[0]
         assert nearest is not None and nearest < found["meaning_floor"]   # it was tried, and fell short
 
 
-@needs_vector
-def test_linking_by_meaning_is_deterministic(conn):
-    phrase = "telling what time it is"
+def test_linking_by_meaning_is_deterministic(conn, needs_vector):
+    phrase = "chopping veggies"
     norm = conn.execute("SELECT keqa.normalize_phrase(%s)", (phrase,)).fetchone()[0]
-    first = linking.link(conn, phrase)
-    vector = conn.execute("SELECT embedding::text FROM keqa.phrase_embeddings WHERE phrase_norm = %s",
-                          (norm,)).fetchone()[0]
-    with psycopg.connect(conn.info.dsn, autocommit=True) as w:
-        w.execute("DELETE FROM keqa.phrase_embeddings WHERE phrase_norm = %s", (norm,))
+    first = linking.link(conn, phrase, "UsedFor")
+    assert first["entity"]["how"] == "meaning"
     meaning.encode(["something else entirely", "and more"])     # other phrases between, in a batch
-    again = linking.link(conn, phrase)
-    assert again == first
-    assert conn.execute("SELECT embedding::text FROM keqa.phrase_embeddings WHERE phrase_norm = %s",
-                        (norm,)).fetchone()[0] == vector
-    runs = [subprocess.run([*KEQA, "kg", "link", phrase, "--json"], capture_output=True, text=True) for _ in range(2)]
+    meaning._encode_alone.cache_clear()
+    assert linking.link(conn, phrase, "UsedFor") == first
+    # what a question says is never written: its embedding lives in the look-up's transaction alone
+    assert not conn.execute("SELECT EXISTS (SELECT FROM keqa.phrase_embeddings WHERE phrase_norm = %s)",
+                            (norm,)).fetchone()[0]
+    runs = [subprocess.run([*KEQA, "kg", "link", phrase, "-r", "UsedFor", "--json"], capture_output=True, text=True)
+            for _ in range(2)]
     assert runs[0].returncode == 0, runs[0].stderr
     assert json.loads(runs[0].stdout) == json.loads(runs[1].stdout) == first
 

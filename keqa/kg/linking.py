@@ -10,11 +10,15 @@ from keqa.kg import meaning
 def link(conn, phrase: str, relation: str | None = None) -> dict:
     has_meaning = meaning.available(conn)
     out = _link(conn, phrase, relation, has_meaning)
-    if has_meaning and (out["entity"] is None or out.get("clause", {}).get("categories") == []) \
-            and meaning.embed_phrase(conn, phrase):
-        # no words link it (or its words name no clause): try again by meaning
-        meaning.embed_graph(conn)
-        out = _link(conn, phrase, relation, has_meaning)
+    if has_meaning and (out["entity"] is None or out.get("clause", {}).get("categories") == []):
+        asked = meaning.embed_asked(conn, phrase)
+        if asked is not None:
+            # no words link it (or its words name no clause): try again by meaning, with the phrase's
+            # embedding given to this look-up alone
+            meaning.embed_graph(conn)
+            with conn.transaction(force_rollback=True):
+                meaning.use(conn, dict([asked]))
+                out = _link(conn, phrase, relation, has_meaning)
     return out
 
 

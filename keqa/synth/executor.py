@@ -379,7 +379,7 @@ def _execute(conn: psycopg.Connection, sql: str, room: str, graph: str = "gt", r
         raise KeqaError("the connection's transaction has failed", hint="roll it back before running a program")
     from keqa.kg import meaning
 
-    meaning.prepare(conn, sql)    # the sandbox cannot embed a phrase no words link; this links it by meaning
+    asked = meaning.prepare(conn, sql)    # the sandbox cannot embed a phrase no words link; this links it by meaning
     box = sandbox(conn)
     with box.transaction(force_rollback=True), box.cursor(row_factory=tuple_row) as cur:
         try:
@@ -390,6 +390,7 @@ def _execute(conn: psycopg.Connection, sql: str, room: str, graph: str = "gt", r
                 "set_config('statement_timeout', %s, true), set_config('keqa.room', %s, true), "
                 "set_config('keqa.graph', %s, true), set_config('keqa.run', %s, true)",
                 (room, room, run, str(timeout_ms), room, graph, "" if run is None else str(run))).fetchone()
+            meaning.use(cur, asked)
         except psycopg.Error as err:
             raise KeqaError(f"cannot run programs as {SANDBOX_ROLE}: {_first_line(err)}", hint=_sandbox_hint()) from None
         if not found[0]:

@@ -128,16 +128,21 @@ def check_words(conn, answer_sql: str) -> None:
     object categories, every knowledge phrase an entity of the knowledge graph (by words or meaning)."""
     from keqa.kg import meaning
 
-    meaning.prepare(conn, answer_sql)
-    for pattern, test, what in ((NAMED, "EXISTS (SELECT FROM keqa.phrase_categories(%s))", "no object called"),
-                                (KNOWLEDGE_LOOKUP, "keqa.word_to_knowledge_graph_entity(%s) IS NOT NULL",
-                                 "nothing in its knowledge graph for")):
-        for phrase in dict.fromkeys(m.replace("''", "'") for m in pattern.findall(answer_sql)):
-            if not conn.execute(f"SELECT {test}", (phrase,)).fetchone()[0]:
-                err = BadInput(f"keqa knows {what} {phrase!r}",
-                               hint="name the objects as AI2-THOR does (keqa kg link PHRASE shows what a phrase links to)")
-                err.words = [phrase]
-                raise err
+    asked = meaning.prepare(conn, answer_sql)
+    unknown = []
+    with conn.transaction(force_rollback=True):     # the setting below lasts no longer than the checks
+        meaning.use(conn, asked)
+        for pattern, test, what in ((NAMED, "EXISTS (SELECT FROM keqa.phrase_categories(%s))", "no object called"),
+                                    (KNOWLEDGE_LOOKUP, "keqa.word_to_knowledge_graph_entity(%s) IS NOT NULL",
+                                     "nothing in its knowledge graph for")):
+            phrases = dict.fromkeys(m.replace("''", "'") for m in pattern.findall(answer_sql))
+            unknown += [(p, what) for p in phrases if not conn.execute(f"SELECT {test}", (p,)).fetchone()[0]]
+    if unknown:
+        phrase, what = unknown[0]
+        err = BadInput(f"keqa knows {what} {phrase!r}",
+                       hint="name the objects as AI2-THOR does (keqa kg link PHRASE shows what a phrase links to)")
+        err.words = [phrase]
+        raise err
 
 
 def read(synth: Synthesizer, question: str, connection) -> Programs:
