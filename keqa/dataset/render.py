@@ -172,10 +172,13 @@ class Renderer:
 
     # -- questions -------------------------------------------------------------------------------
 
+    def template(self, q: Question, rng: random.Random) -> str:
+        """The question's frame, one of its type's."""
+        return rng.choice(self.grammar.questions[f"comparing_{q.comparator}" if q.qtype == "comparing" else q.qtype])
+
     def question(self, q: Question, rng: random.Random, counts: dict[str, int] | None = None) -> tuple[str, Words]:
         """The question in words; ``counts`` (category -> objects in the room) chooses the targets' articles."""
-        key = f"comparing_{q.comparator}" if q.qtype == "comparing" else q.qtype
-        template = rng.choice(self.grammar.questions[key])
+        template = self.template(q, rng)
         heads, targets, slots = [], [], {}
         for i, g in enumerate(q.groups, start=1):
             name = "np" if len(q.groups) == 1 else f"np{i}"
