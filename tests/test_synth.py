@@ -96,7 +96,7 @@ def test_a_training_question_said_anew_keeps_its_program(db_url, room, augmenter
     sql = tree_programs(tree, heads, targets)
     tokens, decoded = target_of(question, sql)
     rng = random.Random(0)
-    said = [augmenter.say(tokens, decoded, rng) for _ in range(8)]
+    said = [augmenter.say(tokens, decoded, rng, reshape=False) for _ in range(8)]
     assert all(s is not None for s in said)
     assert len({text for text, _ in said} | {question}) > 5          # other words each time
     reviewed = {p for ps in reviewed_phrases().values() for p in ps}
@@ -127,6 +127,128 @@ def test_the_dataset_grammar_says_groups_as_it_always_has():
     both = Group((Filter(CUT), Filter(None, "in", "Mug")), "and")
     text = r.group_np(both, random.Random(0), True)[0]
     assert re.fullmatch(r"(objects|things|items) that .+ cut food and are (in|inside) (a|the) mug", text), text
+
+
+def _said(augmenter, tree: Question, draws: int, seed: int = 0) -> list[tuple[str, str, list]]:
+    """(text, the program of its training target, the words it leaves unread) of a tree said by
+    augmentation ``draws`` times."""
+    import random
+
+    from keqa.synth.words import unread_words
+
+    rng = random.Random(seed)
+    out = []
+    for _ in range(draws):
+        text, words = augmenter.renderer.question(tree, rng)
+        tokens, decoded = target_of(text, programs.answer_sql(tree, words))
+        out.append((text, compile_programs(decoded, tokens)[0], unread_words(tokens, decoded.spans)))
+    return out
+
+
+def test_augmentation_says_the_same_with_the_same_seed(augmenter):
+    """Issue 15.1: the wider augmentation (reshaped trees, new frames, contractions) draws only
+    from its seed: the same seed says the same questions with the same programs."""
+    import random
+
+    def said(seed):
+        rng = random.Random(seed)
+        out = []
+        for question, tree, heads, targets in TREES + [UNION]:
+            tokens, decoded = target_of(question, tree_programs(tree, heads, targets))
+            out += [augmenter.say(tokens, decoded, rng) for _ in range(25)]
+        return [(text, d.actions, d.spans) for text, d in out]
+
+    assert said(5) == said(5)
+    assert said(5) != said(6)
+
+
+UNION = ("How many apples or knives are there?",
+         Question("counting", (Group((Filter("Apple"), Filter("Knife")), "or"),)), ["apples", "knives"], [None, None])
+
+
+def test_a_union_said_anew_may_gain_a_third_filter_or_one_shared_relation(augmenter):
+    """Issue 15.1: "three filters joined by or" and "a mug and a plate on the counter": augmentation
+    reshapes some unions (a third category; one relation for every category) and writes the program
+    of the new shape, whose every phrase the question says and whose every word is read."""
+    import random
+
+    from keqa.synth.words import unread_words
+
+    question, tree, heads, targets = UNION
+    tokens, decoded = target_of(question, tree_programs(tree, heads, targets))
+    rng = random.Random(0)
+    shapes = set()
+    for _ in range(60):
+        text, target = augmenter.say(tokens, decoded, rng)
+        words = tokenize(text)
+        sql = compile_programs(target, words)[0]
+        assert target_of(text, sql)[1].actions == target.actions, text       # the program reads back from the words
+        assert unread_words(words, target.spans) == [], text
+        assert "'apples'" in sql and "'knives'" in sql, (text, sql)
+        relations = re.findall(r"objects_related\(keqa\.objects_named\('(\w[\w ]*)'\), '(\w+)', keqa\.objects_named\('([\w ]+)'\)\)", sql)
+        if relations:   # a shared relation: every category has it, to the one target the question names once
+            assert len({(r, t) for _, r, t in relations}) == 1 and len(relations) == target.actions[1:].count("named"), sql
+            assert text.lower().count(relations[0][2]) == 1, text
+        shapes.add((target.actions[1], bool(relations)))
+    assert {("or2", False), ("or3", False), ("or2", True), ("or3", True)} <= shapes
+
+
+MUGS_AND_PLATES = Question("counting", (Group((Filter("Mug", "on", "CounterTop"), Filter("Plate", "on", "CounterTop")),
+                                              "or"),))
+
+
+def test_a_relation_said_once_applies_to_every_filter_of_the_union(db_url, room, augmenter):
+    """Issue 15.1: "mugs and plates on the counter" counts the mugs on the counter and the plates on
+    it: the relation is said once, with "or" or "and", and the program relates both; on a real room
+    it counts what the scene graph's relations put on the countertop."""
+    from keqa.synth import executor
+
+    said = _said(augmenter, MUGS_AND_PLATES, 40)
+    expected = ("SELECT cardinality(keqa.objects_or(keqa.objects_related(keqa.objects_named('mugs'), 'on', "
+                "keqa.objects_named('countertop')), keqa.objects_related(keqa.objects_named('plates'), 'on', "
+                "keqa.objects_named('countertop'))))")
+    assert all(sql == expected and not unread and text.count("countertop") == 1 for text, sql, unread in said), said
+    assert any(re.search(r"mugs and plates", text) for text, _, _ in said)
+    assert any(re.search(r"mugs,? or plates", text) for text, _, _ in said)
+    with psycopg.connect(db_url) as conn:
+        on_counter = conn.execute(
+            """SELECT count(DISTINCT o.object_id) FROM keqa.scene_relations r
+                 JOIN keqa.scene_objects o ON o.room_id = r.room_id AND o.object_id = r.subject_id
+                 JOIN keqa.scene_objects t ON t.room_id = r.room_id AND t.object_id = r.object_id
+                WHERE r.room_id = %s AND r.relation = 'on' AND o.category IN ('Mug', 'Plate')
+                  AND t.category = 'CounterTop'""", (room,)).fetchone()[0]
+        assert executor.run_answer(conn, expected, room) == on_counter
+
+
+CUTTING = Knowledge("UsedFor", "/c/en/cutting_food", "cutting food", 1)
+
+
+@pytest.mark.parametrize("qtype", ["existence", "counting", "enumerating"])
+def test_a_used_for_clause_said_as_what_one_does_keeps_its_program(augmenter, qtype):
+    """Issue 15.1: "What could I cut food with around here?", "Which things here help you cut food?":
+    a UsedFor clause said as what one would do with the object is still the UsedFor look-up, and a
+    gerund ("cutting food") is never put where a verb goes ("what could I cutting food with")."""
+    for clause, verb in ((CUT, True), (CUTTING, False)):
+        tree = Question(qtype, (Group((Filter(clause),)),))
+        said = _said(augmenter, tree, 80)
+        expected = programs.answer_sql(tree, Words((clause.phrase,), (None,)))
+        assert all(sql == expected and not unread for _, sql, unread in said), said
+        with_verb = [t for t, _, _ in said
+                     if re.search(rf"(could|can) (I|you) {clause.phrase} with|I (could|can) {clause.phrase} with|"
+                                  rf"to {clause.phrase} with|helps? you {clause.phrase}", t)]
+        assert bool(with_verb) == verb, with_verb
+
+
+def test_a_relation_after_the_frames_verb_keeps_its_program(augmenter):
+    """Issue 15.1: "How many apples are there on the counter?", "What's in the fridge?": the relation
+    said after the frame's verb still relates the head to its target."""
+    for tree, pattern in (
+            (Question("counting", (Group((Filter("Apple", "on", "CounterTop"),)),)), r"^How many apples \w+ (\w+ )*on "),
+            (Question("enumerating", (Group((Filter(None, "in", "Fridge"),)),)), r"^What('s| is) (there )?in ")):
+        said = _said(augmenter, tree, 120)
+        words = Words(("apples" if tree.qtype == "counting" else None,), ("countertop" if tree.qtype == "counting" else "fridge",))
+        assert all(sql == programs.answer_sql(tree, words) and not unread for _, sql, unread in said), said
+        assert any(re.search(pattern, text) for text, _, _ in said), [t for t, _, _ in said]
 
 
 def test_the_grammar_refuses_what_no_program_has():
