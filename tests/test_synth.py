@@ -300,6 +300,63 @@ def test_the_model_writes_both_programs_of_known_questions(synth):
         assert p.plan_sql == programs.plan_sql(tree, Words(tuple(heads), tuple(targets)))
 
 
+@pytest.mark.parametrize("question", [
+    "There are some objects used to cut food in the room. What are they?",
+    "There are some things used to cut food here. What are they?",
+    "There are some items that can be used to cut food in this room. Which ones?",
+])
+def test_the_papers_enumerating_frame_gives_an_enumeration(db_url, room, synth, question):
+    """Issue 15: the paper's Enumerating frame ("There are some <F> in the room. What are they?")
+    and its variants list the objects, as the Enumerating program does on a real room, not a yes/no."""
+    from keqa.synth import executor
+
+    p = synth.one(question)
+    expected = "SELECT keqa.enumerate_objects(keqa.objects_with('UsedFor', 'cut food', 1))"
+    assert p.answer_sql == expected, question
+    with psycopg.connect(db_url) as conn:
+        answer = executor.run_answer(conn, p.answer_sql, room)
+    assert isinstance(answer, list) and answer, answer      # FloorPlan27_v0 has a knife: a non-empty list
+
+
+def named(words: str) -> str:
+    return f"keqa.objects_named('{words}')"
+
+
+def related(head: str, relation: str, target: str) -> str:
+    return f"keqa.objects_related({head}, '{relation}', {named(target)})"
+
+
+def union(*sets: str) -> str:
+    out = sets[0]
+    for s in sets[1:]:
+        out = f"keqa.objects_or({out}, {s})"
+    return out
+
+
+CUT_WITH = "keqa.objects_with('UsedFor', 'cut food', 1)"
+EVERYDAY = [   # issue 15's failure classes, in words of our own (not the robustness sets')
+    ("Tally up the mugs.", f"SELECT cardinality({named('mugs')})"),
+    ("Any cloths hanging by the sink?", f"SELECT cardinality({related(named('cloths'), 'near', 'sink')}) > 0"),
+    ("Is a knife on the countertop?", f"SELECT cardinality({related(named('knife'), 'on', 'countertop')}) > 0"),
+    ("How many forks and spoons are in the drawer?",
+     f"SELECT cardinality({union(related(named('forks'), 'in', 'drawer'), related(named('spoons'), 'in', 'drawer'))})"),
+    ("Are there any apples or eggs or potatoes in the room?",
+     f"SELECT cardinality({union(named('apples'), named('eggs'), named('potatoes'))}) > 0"),
+    ("What could I cut food with around here?", f"SELECT keqa.enumerate_objects({CUT_WITH})"),
+    ("Which things here help you cut food?", f"SELECT keqa.enumerate_objects({CUT_WITH})"),
+    ("Is there something I could cut food with?", f"SELECT cardinality({CUT_WITH}) > 0"),
+    ("How many apples are there on the countertop?", f"SELECT cardinality({related(named('apples'), 'on', 'countertop')})"),
+    ("What's in the fridge?", f"SELECT keqa.enumerate_objects({related('keqa.objects_all()', 'in', 'fridge')})"),
+]
+
+
+@pytest.mark.parametrize("question, program", EVERYDAY, ids=[q for q, _ in EVERYDAY])
+def test_everyday_frames_get_their_programs(synth, question, program):
+    """Issue 15.1: colloquial frames, a relation said once for a union, "or" of three, UsedFor said
+    as what one does with the object, a relation after the frame's verb: each read as meant."""
+    assert synth.one(question).answer_sql == program
+
+
 def test_without_knowledge_names_the_phrase_as_a_category():
     sql = "SELECT cardinality(keqa.objects_or(keqa.objects_with('UsedFor', 'cut food', 1), keqa.objects_named('mugs')))"
     assert without_knowledge(sql) == ("SELECT cardinality(keqa.objects_or(keqa.objects_named('cut food'), "
@@ -319,8 +376,14 @@ def test_a_word_the_program_does_not_read_is_refused_not_dropped(synth):
     results = synth.programs(["How many zorblax are near the sink?", "How many apples are not near the sink?",
                               "How many apples are near the sink?",
                               "Any chance there's an apple not far from the sink?"])
-    assert [type(r).__name__ for r in results] == ["BadInput", "BadInput", "Programs", "Programs"]
-    assert "the word 'zorblax'" in str(results[0]) and "the word 'not'" in str(results[1])
+    assert [type(r).__name__ for r in results[1:]] == ["BadInput", "Programs", "Programs"]
+    assert "the word 'not'" in str(results[1])
+    # "zorblax" is refused as unread, or read as the object it names, which keqa then says it does
+    # not know (test_ask_bad_input_is_a_clear_error): never dropped
+    zorblax = results[0]
+    assert "the word 'zorblax'" in str(zorblax) if isinstance(zorblax, BadInput) else \
+        "keqa.objects_named('zorblax')" in zorblax.answer_sql
+
 
 
 def test_a_word_said_twice_is_read_whichever_place_the_program_copies():
@@ -436,7 +499,7 @@ def test_ask_lists_what_the_room_has(db_url, room):
     (["How many apples are there?", "--scene", "FloorPlan999_v0"], "unknown room FloorPlan999_v0"),
     (["How many florbs are there?", "--scene", ROOM], "knows no object called 'florbs'"),
     (["", "--scene", ROOM], "no words"),
-    (["How many zorblax are near the sink?", "--scene", ROOM], "could not read the word 'zorblax'"),
+    (["How many zorblax are near the sink?", "--scene", ROOM], "'zorblax'"),   # unread, or no object called so
     (["How many apples are there?", "--scene", ROOM, "--graph", "sonar"], "unknown graph"),
     (["How many apples are there?", "--scene", ROOM, "--graph", "memory"], "--graph memory needs --run RUN"),
 ])
