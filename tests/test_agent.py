@@ -4,6 +4,7 @@ Real rooms, the real simulator, real PostgreSQL; episodes kept to a few dozen fr
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 
 import numpy as np
@@ -275,6 +276,45 @@ def test_eval_explore_workers_side_by_side_run_each_episode_once(url):
         rows = conn.execute("SELECT policy, count(*) FROM keqa.episodes WHERE evaluation = 'pair' "
                             "GROUP BY policy ORDER BY policy").fetchall()
     assert rows == [("frontier", 1), ("greedy", 1)]
+
+
+SECOND_TEST_ROOM = "FloorPlan429_v0"     # another test bathroom (tests/test_fuzz.py loads it too)
+
+
+def test_eval_explore_as_ray_tasks_records_what_local_processes_do(url):
+    """Issue 12.4: two rooms' episodes as Ray tasks on a local Ray instance, stopped by --limit after one
+    (two slots, one episode handed out) and resumed, record the rows the local backend records (answer,
+    frames, moves, path, the poses walked, stop reason), each episode once."""
+    from keqa.dataset import generate as gen
+
+    load_rooms(url, [429], 1)
+    gen.generate("keqa", [TEST_ROOM, SECOND_TEST_ROOM], workers=1, seed=7, progress=False)
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    base = [*KEQA, "eval", "explore", "--rooms", "2", "--subset", "keqa", "--policy", "frontier", "--max-steps", "13",
+            "--json"]
+
+    def episodes(name):
+        with psycopg.connect(url) as conn:
+            return conn.execute(
+                """SELECT e.room_id, e.question_id, e.policy, e.answer, e.error, e.frames, e.moves, e.path_m,
+                          e.stop_reason, array_agg(ARRAY[s.x, s.z, s.yaw, s.horizon] ORDER BY s.step)
+                     FROM keqa.episodes e JOIN keqa.memory_steps s USING (room_id, run_id)
+                    WHERE e.evaluation = %s GROUP BY e.episode_id ORDER BY e.room_id""", (name,)).fetchall()
+
+    try:
+        ray = ["--backend", "ray", "--workers", "2"]      # a local Ray instance of 2 CPUs
+        for name, more in (("by-processes", []), ("by-ray", [*ray, "--limit", "1"]), ("by-ray", ray)):
+            done = subprocess.run([*base, "--name", name, *more], capture_output=True, text=True, env=env)
+            assert done.returncode == 0, done.stderr[-3000:]
+            assert json.loads(done.stdout)["evaluation"] == name        # nothing but the JSON on stdout
+            if "--limit" in more:
+                assert len(episodes("by-ray")) == 1
+        local = episodes("by-processes")
+        assert [r[0] for r in local] == [TEST_ROOM, SECOND_TEST_ROOM] and all(r[5] > 0 for r in local)
+        assert episodes("by-ray") == local
+    finally:
+        with psycopg.connect(url) as conn:     # the dataset tests count the questions of their own rooms
+            conn.execute("DELETE FROM keqa.dataset_questions WHERE room_id = %s", (SECOND_TEST_ROOM,))
 
 
 def test_wilson_interval_and_path_ratio():

@@ -23,6 +23,7 @@ BAD_HOME = {"KEQA_HOME": "/etc/hostname"}
 NO_FILE = "/etc/hostname/x"          # a path under a file: no one, root included, can write it
 BAD_JSONL = "BAD_JSONL"              # replaced by a malformed JSONL file of the test's own
 CORRUPT_HOME = "CORRUPT_HOME"        # replaced by a keqa home whose server cannot start
+NO_RAY = "NO_RAY"                    # replaced by a folder whose package ray fails to import, as if not installed
 
 # (command path, its bad arguments, environment, exit code, what stderr says). Rows marked db need the
 # test session's database (migrated, with the knowledge graph); the others fail before any database.
@@ -100,6 +101,9 @@ CASES = [
     (["eval", "explore"], ["--markdown", NO_FILE + ".md"], DOWN, 2, "/etc/hostname is not a directory"),
     (["eval", "explore"], ["--csv", NO_FILE + ".csv"], DOWN, 2, "/etc/hostname is not a directory"),
     (["eval", "explore"], ["--name", "nothing-recorded", "--score-only"], "db", 2, "no episodes recorded"),
+    (["eval", "explore"], ["--address", "auto"], DOWN, 2, "--address names a Ray cluster"),
+    (["eval", "explore"], ["--backend", "spark"], DOWN, 2, "unknown backend 'spark'"),
+    (["eval", "explore"], ["--backend", "ray"], {"PYTHONPATH": NO_RAY, **DOWN}, 2, "needs Ray, which is not"),
     (["eval", "turns"], ["--markdown", NO_FILE + ".md"], DOWN, 2, "/etc/hostname is not a directory"),
     (["eval", "turns"], ["--turns", "0"], {}, 2, "--turns"),
     (["eval", "turns"], ["--subset", "squad"], DOWN, 2, "unknown subset 'squad'"),
@@ -154,7 +158,10 @@ def places(tmp_path_factory):
     home = root / "home"
     (home / "postgres18").mkdir(parents=True)
     (home / "postgres18" / "PG_VERSION").write_text("not a version\n")
-    return {BAD_JSONL: str(bad), "EMPTY_DIR": str(empty), CORRUPT_HOME: str(home)}
+    shadow = root / "no-ray"
+    (shadow / "ray").mkdir(parents=True)
+    (shadow / "ray" / "__init__.py").write_text("raise ImportError(\"No module named 'ray'\")\n")
+    return {BAD_JSONL: str(bad), "EMPTY_DIR": str(empty), CORRUPT_HOME: str(home), NO_RAY: str(shadow)}
 
 
 @pytest.mark.parametrize("path, args, env, code, message", CASES,

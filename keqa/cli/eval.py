@@ -147,8 +147,13 @@ def explore(
     score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
     limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now (the next run "
                               "goes on from there)."),
-    workers: int = typer.Option(1, "--workers", min=1, max=64, help="Processes running episodes side by side "
-                                "(each episode run once: they hold a lock on what they run)."),
+    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Episodes run side by side, by processes "
+                                "or Ray tasks (each episode run once: they hold a lock on what they run). Default 1; "
+                                "with --address, the Ray cluster's CPUs."),
+    backend: str = typer.Option("local", "--backend", help="local (processes on this machine) or ray (Ray tasks; "
+                                "pip install 'keqa[ray]')."),
+    address: str = typer.Option(None, "--address", help="The Ray cluster to run on (ray.init's address: "
+                                "ray://HEAD:10001, HOST:6379 or auto); without it, a local Ray instance."),
     markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
     csv_file: Path = typer.Option(None, "--csv", help="Also write the table as CSV to this file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -157,10 +162,12 @@ def explore(
     from keqa.db import migrate
     from keqa.eval import explore as evaluation
 
+    from keqa.errors import BadInput
     from keqa.eval.explore import episode_line
     from keqa.paths import writable_file
 
     policies = policy or ["mcts", "greedy", "frontier", "full"]
+    evaluation.check_backend(backend, address)      # before any work: an unknown one, Ray not installed
     for path, what in ((markdown, "--markdown"), (csv_file, "--csv")):
         if path is not None:
             writable_file(path, what)       # before hours of episodes, not after
@@ -172,7 +179,7 @@ def explore(
     with connect() as conn:
         if not score_only:
             evaluation.run(conn, name, policies, rooms, tuple(subset or ("keqa", "extension")), perception,
-                           max_steps, seed, None if as_json else progress, limit, workers)
+                           max_steps, seed, None if as_json else progress, limit, workers, backend, address)
         report = evaluation.score(conn, name)
     for path, text in ((markdown, evaluation.markdown), (csv_file, evaluation.csv_text)):
         if path is not None:

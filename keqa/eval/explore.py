@@ -26,7 +26,8 @@ from collections import Counter, defaultdict
 import numpy as np
 
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
-from keqa.errors import BadInput
+from keqa.db import database_url
+from keqa.errors import BadInput, KeqaError
 from keqa.eval.memory import test_rooms
 
 
@@ -78,11 +79,33 @@ def _lock_key(name: str, q: tuple, policy: str) -> int:
     return zlib.crc32(what.encode()) - (1 << 31)      # a signed 32-bit key
 
 
+BACKENDS = ("local", "ray")
+
+
+def check_backend(backend: str, address: str | None):
+    """Refuse a backend keqa cannot use here, before any work; Ray's module where it is asked for."""
+    if backend not in BACKENDS:
+        raise BadInput(f"unknown backend {backend!r}", hint="--backend local (processes on this machine) or ray")
+    if address is not None and backend != "ray":
+        raise BadInput("--address names a Ray cluster: it goes with --backend ray",
+                       hint="keqa eval explore --backend ray --address ADDR")
+    if backend != "ray":
+        return None
+    try:
+        import ray
+    except ImportError:
+        raise BadInput("--backend ray needs Ray, which is not installed", hint="pip install 'keqa[ray]'") from None
+    return ray
+
+
 def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[str, ...] = ("keqa", "extension"),
         perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None,
-        limit: int | None = None, workers: int = 1) -> int:
-    """Record the episodes not recorded yet (at most ``limit`` of them), in ``workers`` processes side
-    by side; how many were run."""
+        limit: int | None = None, workers: int | None = None, backend: str = "local",
+        address: str | None = None) -> int:
+    """Record the episodes not recorded yet (at most ``limit`` of them), ``workers`` side by side: local
+    processes, or Ray tasks (``backend='ray'``, on the cluster at ``address`` or a local Ray instance);
+    how many were run."""
+    ray = check_backend(backend, address)
     for p in policies:
         if p not in POLICY_NAMES:
             raise BadInput(f"unknown policy {p!r}", hint="policies: " + ", ".join(POLICY_NAMES))
@@ -90,14 +113,17 @@ def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[st
     qs = questions(conn, chosen, list(subsets))
     conn.commit()
     todo = [(q, p) for q in qs for p in policies]       # every policy on a question, then the next: a stopped run compares
-    if workers <= 1:
+    if ray is not None:
+        return _run_ray(ray, conn, name, todo, perception, max_steps, seed, progress, limit, workers, address)
+    if (workers or 1) <= 1:
         return _work(conn, name, todo, perception, max_steps, seed, progress, limit)
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
     left = context.Value("i", -1 if limit is None else limit)      # episodes the workers may still run (-1: any)
     with context.Pool(workers, initializer=_share, initargs=(left,)) as pool:
-        counts = pool.starmap(_worker, [(name, todo, perception, max_steps, seed, progress is not None)] * workers)
+        counts = pool.starmap(_worker, [(database_url(), name, todo, perception, max_steps, seed,
+                                         progress is not None)] * workers)
     return sum(counts)
 
 
@@ -109,16 +135,26 @@ def _share(left) -> None:
     _left = left
 
 
-def _worker(name, todo, perception, max_steps, seed, verbose) -> int:
+def _worker(url, name, todo, perception, max_steps, seed, verbose) -> int:
     """One worker process: its own connection, the episodes no other worker holds."""
-    from keqa.db import connect
-
     progress = None
     if verbose:
         def progress(done, total, q, p, out):
             print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {episode_line(out)}", flush=True)
-    with connect() as conn:
+    with _connect_to(url) as conn:
         return _work(conn, name, todo, perception, max_steps, seed, progress, None)
+
+
+def _connect_to(url: str):
+    """A worker's connection to the database at ``url``, the one the evaluation was started on. The URL
+    becomes the process's KEQA_DATABASE_URL, so every connection an episode opens (the simulator's too)
+    goes there, and a worker never starts a server of its own."""
+    import os
+
+    from keqa.db import connect
+
+    os.environ["KEQA_DATABASE_URL"] = url
+    return connect(url)
 
 
 def episode_line(out: dict) -> str:
@@ -139,42 +175,139 @@ def _take_one(limit: int | None, ran: int) -> bool:
         return True
 
 
+def _pending(conn, name: str, todo: list) -> list[tuple]:
+    """(position, question, policy) of the episodes of ``todo`` not recorded under ``name``."""
+    done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s",
+                            (name,)).fetchall())
+    conn.commit()
+    return [(n, q, p) for n, (q, p) in enumerate(todo) if (q[2], p) not in done]
+
+
+# What trying an episode gave, where it did not run it.
+HELD = "held"            # another session holds its lock: it runs it, or the room's full scan, now
+RECORDED = "recorded"    # another session finished it since this one looked
+STOP = "stop"            # the limit is reached
+
+
+def _try(conn, name, q, p, perception, max_steps, seed, may_run) -> dict | str:
+    """Run one episode where this session holds its lock, finds it not recorded, and ``may_run()``
+    says one more may run: its outcome (the episode's row), or HELD, RECORDED or STOP. The one claim
+    of an episode, for local processes and Ray tasks alike."""
+    key = _lock_key(name, q, p)
+    if not conn.execute("SELECT pg_try_advisory_lock(%s, %s)", (EPISODE_LOCKS, key)).fetchone()[0]:
+        conn.commit()
+        return HELD
+    try:
+        conn.commit()
+        if conn.execute("SELECT 1 FROM keqa.episodes WHERE evaluation = %s AND question_id = %s "
+                        "AND policy = %s", (name, q[2], p)).fetchone() is not None:
+            conn.commit()
+            return RECORDED
+        conn.commit()
+        if not may_run():
+            return STOP
+        return explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
+                                  max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
+                                  reuse_scan=True)
+    finally:
+        conn.execute("SELECT pg_advisory_unlock(%s, %s)", (EPISODE_LOCKS, key))
+        conn.commit()
+
+
 def _work(conn, name, todo, perception, max_steps, seed, progress, limit) -> int:
     ran = 0
     while True:
-        done = set(conn.execute("SELECT question_id, policy FROM keqa.episodes WHERE evaluation = %s",
-                                (name,)).fetchall())
-        conn.commit()
-        pending = [(n, q, p) for n, (q, p) in enumerate(todo) if (q[2], p) not in done]
+        pending = _pending(conn, name, todo)
         if not pending:
             return ran
         took = False
         for n, q, p in pending:
-            key = _lock_key(name, q, p)
-            if not conn.execute("SELECT pg_try_advisory_lock(%s, %s)", (EPISODE_LOCKS, key)).fetchone()[0]:
-                conn.commit()
-                continue            # another worker runs it (or the room's full scan) now
-            try:
-                conn.commit()
-                if conn.execute("SELECT 1 FROM keqa.episodes WHERE evaluation = %s AND question_id = %s "
-                                "AND policy = %s", (name, q[2], p)).fetchone() is not None:
-                    conn.commit()
-                    continue        # finished by another worker since this one looked
-                conn.commit()
-                if not _take_one(limit, ran):
-                    return ran
-                out = explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
-                                         max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
-                                         reuse_scan=True)
+            out = _try(conn, name, q, p, perception, max_steps, seed, lambda: _take_one(limit, ran))
+            if out == STOP:
+                return ran
+            if isinstance(out, dict):
                 ran += 1
                 took = True
                 if progress is not None:
                     progress(n + 1, len(todo), q, p, out)
-            finally:
-                conn.execute("SELECT pg_advisory_unlock(%s, %s)", (EPISODE_LOCKS, key))
-                conn.commit()
         if not took:
             time.sleep(1.0)         # what is left is held by other workers: look again when one finishes
+
+
+# ---- Ray: the driver hands out episodes, a task runs one -----------------------------------------
+
+def _run_ray(ray, conn, name, todo, perception, max_steps, seed, progress, limit, workers, address) -> int:
+    """The episodes as Ray tasks, ``workers`` of them in flight (default: a local instance's one, or the
+    cluster's CPUs). The driver hands them out, so it counts the limit; never two of one lock at once
+    (a room's full scans go one after the other, as local processes take them); each task claims its
+    episode as a local process does (``_try``), so a second evaluation beside this one runs none twice.
+    Every task speaks to the driver's database, by its URL."""
+    import logging
+    from collections import deque
+
+    url = database_url()
+    quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
+    if address is not None:
+        ray.init(address=address, **quiet)
+    else:
+        ray.init(num_cpus=workers or 1, include_dashboard=False, **quiet)
+    try:
+        slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        task = ray.remote(num_cpus=1, max_retries=0)(_ray_episode)
+        queue = deque(_pending(conn, name, todo))
+        ran, flying, holding, retry = 0, {}, set(), {}
+        while queue or flying:
+            now = time.monotonic()
+            for n, q, p in list(queue):
+                if len(flying) >= slots or (limit is not None and ran + len(flying) >= limit):
+                    break
+                key = _lock_key(name, q, p)
+                if key in holding or retry.get(n, 0.0) > now:
+                    continue
+                queue.remove((n, q, p))
+                holding.add(key)
+                flying[task.remote(url, name, q, p, perception, max_steps, seed)] = (n, q, p), key
+            if not flying:
+                if not queue or (limit is not None and ran >= limit):
+                    break
+                time.sleep(1.0)     # what is left is held by another evaluation's process: look again
+                continue
+            [ref], _ = ray.wait(list(flying), num_returns=1)
+            (n, q, p), key = flying.pop(ref)
+            holding.discard(key)
+            out = _ray_result(ray, ref)
+            if isinstance(out, dict):
+                ran += 1
+                if progress is not None:
+                    progress(n + 1, len(todo), q, p, out)
+            elif out == HELD:
+                queue.append((n, q, p))
+                retry[n] = time.monotonic() + 1.0
+        return ran
+    finally:
+        ray.shutdown()
+
+
+def _ray_episode(url, name, q, p, perception, max_steps, seed):
+    """A Ray task: try one episode (``_try``) on the database at ``url``, the driver's."""
+    with _connect_to(url) as conn:
+        return _try(conn, name, q, p, perception, max_steps, seed, lambda: True)
+
+
+def _ray_result(ray, ref):
+    """A task's result; what failed in it, as keqa says it where the task ran."""
+    import psycopg
+
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RayTaskError as err:
+        if isinstance(err.cause, (KeqaError, psycopg.Error)):
+            raise err.cause from None
+        raise
+    except ray.exceptions.RayError as err:
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise KeqaError(f"a Ray task was lost: {reason}",
+                        hint="the episodes recorded stay: run the evaluation again to go on") from None
 
 
 def score(conn, name: str) -> dict:
