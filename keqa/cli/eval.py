@@ -151,7 +151,7 @@ def explore(
                                 "or Ray tasks (each episode run once: they hold a lock on what they run). Default 1; "
                                 "with --address, the Ray cluster's CPUs."),
     backend: str = typer.Option("local", "--backend", help="local (processes on this machine) or ray (Ray tasks; "
-                                "pip install 'keqa[ray]')."),
+                                "needs keqa's ray extra)."),
     address: str = typer.Option(None, "--address", help="The Ray cluster to run on (ray.init's address: "
                                 "ray://HEAD:10001, HOST:6379 or auto); without it, a local Ray instance."),
     markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),

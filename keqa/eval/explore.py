@@ -250,7 +250,8 @@ def _run_ray(ray, conn, name, todo, perception, max_steps, seed, progress, limit
     if address is not None:
         ray.init(address=address, **quiet)
     else:
-        ray.init(num_cpus=workers or 1, include_dashboard=False, **quiet)
+        # "local": a new instance of keqa's own, even where `ray start` left one running on this machine
+        ray.init(address="local", num_cpus=workers or 1, include_dashboard=False, **quiet)
     try:
         slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(num_cpus=1, max_retries=0)(_ray_episode)
