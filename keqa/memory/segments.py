@@ -41,7 +41,7 @@ def read(conn, room: str, run_id: int) -> list[tuple[np.ndarray, np.ndarray, np.
              names)
             for keys, segment, category, names in conn.execute(
                 "SELECT voxel_key, segment, category, categories FROM keqa.memory_segments "
-                "WHERE room_id = %s AND run_id = %s ORDER BY step", (room, run_id))]
+                "WHERE room_id = %s AND run_id = %s ORDER BY step, agent", (room, run_id))]
 
 
 class _Owners:

@@ -1,4 +1,4 @@
-"""Runs and their voxels in PostgreSQL (migrations 0003, 0009, 0011 and 0018).
+"""Runs and their voxels in PostgreSQL (migrations 0003, 0009, 0011, 0018 and 0021).
 
 Transactions: create_run, claim, write_frame, set_status and fold each own one, and refuse a
 connection with a transaction open (the caller commits or rolls back first); get_run leaves the
@@ -29,6 +29,12 @@ Claims: a process writing a run holds an advisory lock on it (migration 0018), t
 and claim and let go when the run is set done or interrupted (or its connection closes). A second
 process resuming the run is refused; a run marked running that no process holds shows as
 interrupted (keqa.memory_run_states), and a run whose progress a rollback dropped as lost.
+
+Agents (migration 0021): several agents may write one run, each its own steps numbered from 0
+(``agent`` is in the key of steps, frames, segments and plans; today's single agent is agent 0).
+Each agent's frames make batches of their own, and a fold takes the run's fold lock (a transaction
+advisory lock, keqa.memory_run_fold_lock) first, so writers of one run, in one process or several,
+fold one after the other: no count is lost and no two folds deadlock on voxel rows.
 
 A run killed at any point leaves the memory of the frames whose step rows exist, and nothing of
 the frame it was writing, nor of a fold not committed yet: claim folds the batches left.
@@ -61,7 +67,7 @@ class Run:
     room_id: str
     settings: dict
     status: str
-    steps: int            # frames fused so far
+    steps: int            # frames fused so far (all agents)
     claimed: bool = False  # this connection holds the run's lock
     lost: str | None = None  # why its progress cannot be trusted to resume from (keqa.memory_run_states)
 
@@ -135,7 +141,7 @@ def claim(conn, run_id: int | str, room: str | None = None, finished: bool = Fal
             raise KeqaError(f"run {run.run_id} cannot be resumed: {run.lost}",
                             hint=f"its progress was dropped (a rollback?); scan again: keqa scan --scene {run.room_id}")
         with conn.transaction():
-            _fold_batches(conn, run, (run.steps // FOLD_EVERY) * FOLD_EVERY - 1)
+            _fold_batches(conn, run, whole=False)
             conn.execute("UPDATE keqa.memory_runs SET status = 'running' WHERE room_id = %s AND run_id = %s",
                          (run.room_id, run.run_id))
         run.status = "running"
@@ -151,7 +157,7 @@ def set_status(conn, run: Run, status: str) -> None:
     _own_transaction(conn, "set_status")
     with conn.transaction():
         if status == "done":
-            _fold_batches(conn, run, run.steps - 1)
+            _fold_batches(conn, run, whole=True)
         conn.execute("UPDATE keqa.memory_runs SET status = %s WHERE room_id = %s AND run_id = %s",
                      (status, run.room_id, run.run_id))
     run.status = status
@@ -221,20 +227,20 @@ _STEP = """
     VALUES (%(room)s, %(run)s, %(step)s, %(agent)s, %(x)s, %(y)s, %(z)s, %(yaw)s, %(horizon)s, %(n)s)"""
 
 _FRAME = """
-    INSERT INTO keqa.memory_frames (room_id, run_id, step, voxel_key, occupied, label_key, category, categories,
+    INSERT INTO keqa.memory_frames (room_id, run_id, agent, step, voxel_key, occupied, label_key, category, categories,
                                     score, x0, y0, z0, x1, y1, z1, seam)
-    VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(occupied)b, %(label_key)b, %(category)b, %(categories)s,
+    VALUES (%(room)s, %(run)s, %(agent)s, %(step)s, %(voxel_key)b, %(occupied)b, %(label_key)b, %(category)b, %(categories)s,
             %(score)b, %(x0)b, %(y0)b, %(z0)b, %(x1)b, %(y1)b, %(z1)b, %(seam)b)"""
 
 _SEGMENTS = """
-    INSERT INTO keqa.memory_segments (room_id, run_id, step, voxel_key, segment, category, categories)
-    VALUES (%(room)s, %(run)s, %(step)s, %(voxel_key)b, %(segment)b, %(category)b, %(categories)s)"""
+    INSERT INTO keqa.memory_segments (room_id, run_id, agent, step, voxel_key, segment, category, categories)
+    VALUES (%(room)s, %(run)s, %(agent)s, %(step)s, %(voxel_key)b, %(segment)b, %(category)b, %(categories)s)"""
 
-# A fold: the sums of the pending frames up to a batch's last step (migration 0018) added to the
-# voxel tables, in key order, and the frames deleted.
+# A fold: the sums of one agent's pending frames up to its batch's last step (migrations 0018, 0021)
+# added to the voxel tables, in key order, and the frames deleted.
 _FOLD_VOXELS = """
     INSERT INTO keqa.memory_voxels AS v (room_id, run_id, key, i, j, k, seen, occupied)
-    SELECT room_id, run_id, key, i, j, k, seen, occupied FROM keqa.memory_frame_voxels_through(%(last)s)
+    SELECT room_id, run_id, key, i, j, k, seen, occupied FROM keqa.memory_agent_frame_voxels_through(%(agent)s, %(last)s)
      WHERE room_id = %(room)s AND run_id = %(run)s ORDER BY key
     ON CONFLICT (run_id, key) DO UPDATE SET seen = v.seen + EXCLUDED.seen, occupied = v.occupied + EXCLUDED.occupied"""
 
@@ -242,7 +248,7 @@ _FOLD_LABELS = """
     INSERT INTO keqa.memory_voxel_labels AS l
            (room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams)
     SELECT room_id, run_id, key, i, j, k, category, score, observations, x0, y0, z0, x1, y1, z1, seams
-      FROM keqa.memory_frame_labels_through(%(last)s) WHERE room_id = %(room)s AND run_id = %(run)s
+      FROM keqa.memory_agent_frame_labels_through(%(agent)s, %(last)s) WHERE room_id = %(room)s AND run_id = %(run)s
      ORDER BY key, category
     ON CONFLICT (run_id, key, category) DO UPDATE SET
            score = l.score + EXCLUDED.score, observations = l.observations + EXCLUDED.observations,
@@ -253,14 +259,14 @@ _FOLD_LABELS = """
 
 def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: FrameVoxels,
                 agent: int = 0, before_commit=None, folder: Folder | None = None) -> None:
-    """Fuse one frame's voxels and record it as step ``step``, in one transaction.
+    """Fuse one frame's voxels and record it as ``agent``'s step ``step``, in one transaction.
 
-    The step that ends a batch (every ``FOLD_EVERY``-th) has the batch folded: by ``folder`` once
+    The step that ends a batch (every ``FOLD_EVERY``-th of the agent's) has the agent's batch folded: by ``folder`` once
     the frame is committed, or, without one, in the frame's transaction.
     ``before_commit(step)``, if given, runs inside the transaction after the writes: an exception
     there (a Ctrl-C, a crash) leaves nothing of this frame.
     """
-    base = {"room": run.room_id, "run": run.run_id}
+    base = {"room": run.room_id, "run": run.run_id, "agent": agent}
     names = categories()
     used, category = np.unique(fv.label_category, return_inverse=True)   # the frame's own categories
     conn.adapters.register_dumper(_Array, _ArrayDumper)
@@ -269,7 +275,7 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
         # A frame is consistent without waiting for its WAL to reach disk: a server crash may lose
         # the last frames, never half of one (and their step rows go with them).
         conn.execute("SET LOCAL synchronous_commit = off")
-        conn.execute(_STEP, base | {"step": step, "agent": agent, "x": pose.x, "y": pose.y, "z": pose.z,
+        conn.execute(_STEP, base | {"step": step, "x": pose.x, "y": pose.y, "z": pose.z,
                                     "yaw": pose.yaw, "horizon": pose.horizon, "n": len(fv.voxel_key)})
         lo, hi = fv.label_lo, fv.label_hi
         column = lambda a: _Array(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
@@ -287,34 +293,41 @@ def write_frame(conn: psycopg.Connection, run: Run, step: int, pose: Pose, fv: F
                 "category": _Array(seg_category.astype(np.int16).ravel()), "categories": [names[c] for c in seg_used]})
         ends_batch = (step + 1) % FOLD_EVERY == 0
         if ends_batch and folder is None:
-            _fold(conn, run.room_id, run.run_id, step)
+            _fold(conn, run.room_id, run.run_id, step, agent)
         if before_commit is not None:
             before_commit(step)
-    run.steps = step + 1
+    run.steps += 1
     if ends_batch and folder is not None:
-        folder.fold(run, step)
+        folder.fold(run, step, agent)
 
 
-def _fold(conn, room: str, run_id: int, last_step: int) -> None:
-    """Fold the pending frames up to ``last_step`` (the batches before it are folded)."""
-    key = {"room": room, "run": run_id, "last": last_step}
+def _fold(conn, room: str, run_id: int, last_step: int, agent: int = 0) -> None:
+    """Fold ``agent``'s pending frames up to ``last_step`` (its batches before it are folded), after
+    the folds of the run's other writers (the run's fold lock, held to the end of the transaction)."""
+    key = {"room": room, "run": run_id, "last": last_step, "agent": agent}
+    conn.execute("SELECT keqa.memory_run_fold_lock(%(run)s)", key)
     conn.execute("SET LOCAL work_mem = '64MB'")     # the frames' sums hashed in memory, not sorted on disk
     conn.execute(_FOLD_VOXELS, key)
     conn.execute(_FOLD_LABELS, key)
-    conn.execute("DELETE FROM keqa.memory_frames WHERE room_id = %(room)s AND run_id = %(run)s AND step <= %(last)s",
-                 key)
+    conn.execute("DELETE FROM keqa.memory_frames WHERE room_id = %(room)s AND run_id = %(run)s AND agent = %(agent)s "
+                 "AND step <= %(last)s", key)
 
 
-def _fold_batches(conn, run: Run, last_step: int) -> None:
-    """Fold the pending frames up to ``last_step`` a batch at a time, as the scan would have (a
-    killed process may leave whole batches); the last batch may be part of one (a finished run)."""
-    first = conn.execute("SELECT min(step) FROM keqa.memory_frames WHERE room_id = %s AND run_id = %s",
-                         (run.room_id, run.run_id)).fetchone()[0]
-    if first is None or first > last_step:
-        return
-    ends = list(range(first - first % FOLD_EVERY + FOLD_EVERY - 1, last_step + 1, FOLD_EVERY))
-    for end in ends + ([last_step] if (last_step + 1) % FOLD_EVERY else []):
-        _fold(conn, run.room_id, run.run_id, end)
+def _fold_batches(conn, run: Run, whole: bool) -> None:
+    """Fold each agent's pending frames a batch at a time, as the scan would have (a killed process
+    may leave whole batches): its whole batches, and with ``whole`` the part of one after them too (a
+    finished run)."""
+    for agent, first, steps in conn.execute(
+            "SELECT f.agent, min(f.step), (SELECT count(*) FROM keqa.memory_steps s WHERE s.room_id = f.room_id "
+            "AND s.run_id = f.run_id AND s.agent = f.agent) FROM keqa.memory_frames f WHERE f.room_id = %s "
+            "AND f.run_id = %s GROUP BY f.room_id, f.run_id, f.agent ORDER BY f.agent",
+            (run.room_id, run.run_id)).fetchall():
+        last_step = steps - 1 if whole else (steps // FOLD_EVERY) * FOLD_EVERY - 1
+        if first > last_step:
+            continue
+        ends = list(range(first - first % FOLD_EVERY + FOLD_EVERY - 1, last_step + 1, FOLD_EVERY))
+        for end in ends + ([last_step] if (last_step + 1) % FOLD_EVERY else []):
+            _fold(conn, run.room_id, run.run_id, end, agent)
 
 
 def fold(conn, run: Run) -> None:
@@ -322,7 +335,7 @@ def fold(conn, run: Run) -> None:
     not (the *_fused views add the pending frames in); a finished run is folded by set_status."""
     _own_transaction(conn, "fold")
     with conn.transaction():
-        _fold_batches(conn, run, run.steps - 1)
+        _fold_batches(conn, run, whole=True)
 
 
 class Folder:
@@ -338,11 +351,11 @@ class Folder:
         self._error: BaseException | None = None
         self.backend_pid: int | None = None
 
-    def fold(self, run: Run, last_step: int) -> None:
+    def fold(self, run: Run, last_step: int, agent: int = 0) -> None:
         if self._thread is None:
             self._thread = threading.Thread(target=self._work, name="keqa-folder", daemon=True)
             self._thread.start()
-        self._batches.put((run.room_id, run.run_id, last_step))
+        self._batches.put((run.room_id, run.run_id, last_step, agent))
 
     def wait(self) -> None:
         self._batches.join()
@@ -403,6 +416,6 @@ def counts(conn, run: Run) -> dict:
 
 
 def path(conn, run: Run) -> list[tuple]:
-    """The agent's path: (step, agent, x, z, yaw, horizon) of every fused frame."""
+    """The agents' paths: (step, agent, x, z, yaw, horizon) of every fused frame, by step and agent."""
     return conn.execute("SELECT step, agent, x, z, yaw, horizon FROM keqa.memory_steps "
-                        "WHERE room_id = %s AND run_id = %s ORDER BY step", (run.room_id, run.run_id)).fetchall()
+                        "WHERE room_id = %s AND run_id = %s ORDER BY step, agent", (run.room_id, run.run_id)).fetchall()

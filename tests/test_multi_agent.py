@@ -1,0 +1,193 @@
+"""Several agents in one room, one memory (issue 12, item 1): frames of several agents in one run,
+written side by side by processes of their own, and the exploring loop with N agents."""
+
+from __future__ import annotations
+
+import multiprocessing
+
+import numpy as np
+import psycopg
+import pytest
+
+from conftest import load_rooms
+
+ROOM = "FloorPlan401_v0"
+FRAMES = 30            # per agent
+FOLD = 3               # a fold every 3 of an agent's frames: many folds, side by side
+
+
+@pytest.fixture(scope="module")
+def url(db_url):
+    load_rooms(db_url, [401], 1)
+    return db_url
+
+
+def synthetic_frame(agent: int, step: int):
+    """A frame of ``agent``'s ``step``: 4,000 voxels of a 6,000-voxel block (the agents' frames overlap
+    much), a tenth of them labelled with one of two categories, segments numbered."""
+    from keqa.perception import categories
+    from keqa.perception.fusion import FrameVoxels, pack
+
+    rng = np.random.default_rng(1000 * agent + step)
+    block = np.stack(np.meshgrid(np.arange(30), np.arange(20), np.arange(10), indexing="ij"), -1).reshape(-1, 3)
+    keys = np.sort(pack(block[np.sort(rng.choice(len(block), 4000, replace=False))]))
+    occupied = (rng.random(len(keys)) < 0.3).astype(np.int16)
+    labelled = keys[::10]
+    cats = np.array([categories().index("Apple"), categories().index("Bowl")], np.int16)[rng.integers(0, 2, len(labelled))]
+    lo = rng.random((len(labelled), 3)).astype(np.float32)
+    return FrameVoxels(keys, occupied, labelled, cats, rng.random(len(labelled)).astype(np.float32),
+                       lo, lo + 0.01, (rng.random(len(labelled)) < 0.1).astype(np.int16),
+                       segment_key=labelled, segment=rng.integers(0, 3, len(labelled)).astype(np.int16),
+                       segment_category=cats)
+
+
+def _write(url: str, run_id: int, agent: int, folder: bool, start) -> None:
+    """One agent's frames into run ``run_id``, as a process of its own writes them."""
+    from keqa.memory import store
+    from keqa.perception.fusion import Pose
+
+    store.FOLD_EVERY = FOLD
+    with psycopg.connect(url) as conn:
+        run = store.get_run(conn, run_id)
+        fold = store.Folder(conn) if folder else None
+        start.wait(60)
+        for step in range(FRAMES):
+            store.write_frame(conn, run, step, Pose(agent, 0.9, step * 0.25, 90.0 * (step % 4), 30),
+                              synthetic_frame(agent, step), agent=agent, folder=fold)
+        if fold is not None:
+            fold.close()
+
+
+MEMORY = {
+    "voxels": "SELECT i, j, k, seen, occupied FROM keqa.memory_voxels{} WHERE run_id = %s ORDER BY 1, 2, 3",
+    "labels": "SELECT i, j, k, category, observations, seams, x0, y0, z0, x1, y1, z1 "
+              "FROM keqa.memory_voxel_labels{} WHERE run_id = %s ORDER BY 1, 2, 3, 4",
+    "scores": "SELECT score FROM keqa.memory_voxel_labels{} WHERE run_id = %s ORDER BY i, j, k, category",
+}
+
+
+def _memory(conn, run_id: int, fused: bool = True) -> dict:
+    return {k: conn.execute(sql.format("_fused" if fused else ""), (run_id,)).fetchall() for k, sql in MEMORY.items()}
+
+
+def test_two_agents_write_one_memory_concurrently_with_no_lost_or_conflicting_rows(url, monkeypatch):
+    """Two processes, one agent each (one folding on a thread of its own, one in its frames'
+    transactions), write 30 frames each into one run at the same time, folding every 3 of their
+    frames: every step, frame and segment row is there under its agent, and the memory is the one the
+    same frames written one after the other give, seen counts and label sums equal (no fold lost a
+    count, none deadlocked)."""
+    from keqa.memory import store
+    from keqa.perception.fusion import Pose
+
+    monkeypatch.setattr(store, "FOLD_EVERY", FOLD)
+    with psycopg.connect(url) as conn:
+        settings = {"voxel": 0.05}
+        together = store.create_run(conn, ROOM, settings, agents=2)
+        apart = store.create_run(conn, ROOM, settings, agents=2)
+        for agent in (0, 1):
+            for step in range(FRAMES):
+                store.write_frame(conn, apart, step, Pose(agent, 0.9, step * 0.25, 90.0 * (step % 4), 30),
+                                  synthetic_frame(agent, step), agent=agent)
+        fork = multiprocessing.get_context("fork")
+        start = fork.Barrier(2)
+        writers = [fork.Process(target=_write, args=(url, together.run_id, agent, agent == 0, start))
+                   for agent in (0, 1)]
+        for w in writers:
+            w.start()
+        for w in writers:
+            w.join(300)
+        assert [w.exitcode for w in writers] == [0, 0]
+        rows = conn.execute("SELECT agent, count(*), min(step), max(step), sum(voxels) FROM keqa.memory_steps "
+                            "WHERE run_id = %s GROUP BY agent ORDER BY agent", (together.run_id,)).fetchall()
+        assert [r[:4] for r in rows] == [(0, FRAMES, 0, FRAMES - 1), (1, FRAMES, 0, FRAMES - 1)]
+        assert conn.execute("SELECT agent, count(*) FROM keqa.memory_segments WHERE run_id = %s GROUP BY 1 ORDER BY 1",
+                            (together.run_id,)).fetchall() == [(0, FRAMES), (1, FRAMES)]
+        # each agent's batches folded: 30 frames, folds every 3, none pending
+        assert conn.execute("SELECT count(*) FROM keqa.memory_frames WHERE run_id = %s",
+                            (together.run_id,)).fetchone()[0] == 0
+        seen = conn.execute("SELECT sum(seen) FROM keqa.memory_voxels WHERE run_id = %s", (together.run_id,)).fetchone()[0]
+        assert seen == sum(r[4] for r in rows) == 2 * FRAMES * 4000
+        a, b = _memory(conn, together.run_id, fused=False), _memory(conn, apart.run_id)
+        assert a["voxels"] == b["voxels"] and a["labels"] == b["labels"]
+        # float score sums, added in another order: equal to the last bits
+        assert np.allclose([r[0] for r in a["scores"]], [r[0] for r in b["scores"]], rtol=1e-5, atol=0)
+        conn.commit()
+        for run in (together, apart):
+            store.set_status(conn, store.get_run(conn, run.run_id), "done")
+        assert _memory(conn, apart.run_id, fused=False)["voxels"] == a["voxels"]
+
+
+def test_migration_0021_keeps_a_run_as_agent_0s_and_its_rollback_keeps_a_run_of_two(db_url, monkeypatch):
+    """A run written at 0020 (steps, a pending frame, segments, its plan) is agent 0's at 0021, value for
+    value; a second agent's frames added, the rollback folds the run's pending frames and numbers its
+    steps in one sequence again (by step, then agent): the memory is the one 0021's views showed, and
+    no step, segment or planned step is lost."""
+    from keqa.db import fresh_database, migrate
+    from keqa.memory import store
+    from keqa.perception.fusion import Pose
+    from test_memory import _a_room_and_its_run
+
+    url = fresh_database(db_url, "keqa_memory_agents_upgrade")
+    migrate.migrate(url, target="0020_linking_by_meaning")
+    frame = synthetic_frame(0, 0)
+    tables = {t: f"SELECT * FROM keqa.{t} ORDER BY 1, 2, 3" for t in
+              ("memory_steps", "memory_frames", "memory_segments", "memory_plans")}
+    with psycopg.connect(url) as conn:
+        run_id = _a_room_and_its_run(conn, "Apple", "Bowl")
+        for step in (0, 1):
+            conn.execute("INSERT INTO keqa.memory_steps (room_id, run_id, step, x, y, z, yaw, horizon, voxels) "
+                         "VALUES ('FloorPlan1_v0', %s, %s, 1, 0.9, 2, 90, 30, %s)", (run_id, step, len(frame.voxel_key)))
+            conn.execute("INSERT INTO keqa.memory_segments VALUES ('FloorPlan1_v0', %s, %s, %s, %s, %s, %s)",
+                         (run_id, step, frame.segment_key.tolist(), frame.segment.tolist(), [0] * len(frame.segment),
+                          ["Apple"]))
+            conn.execute("INSERT INTO keqa.memory_plans VALUES ('FloorPlan1_v0', %s, %s, 0, %s)",
+                         (run_id, step, '{"look": {"x": 1, "z": 2, "yaw": 90, "horizon": 30}}'))
+        conn.execute("INSERT INTO keqa.memory_voxels (room_id, run_id, key, i, j, k, seen, occupied) "
+                     "SELECT 'FloorPlan1_v0', %s, key, (key >> 42) - 1048576, ((key >> 21) & 2097151) - 1048576, "
+                     "(key & 2097151) - 1048576, 1, 0 FROM unnest(%s::bigint[]) key",
+                     (run_id, frame.voxel_key.tolist()))
+        conn.execute("INSERT INTO keqa.memory_frames VALUES ('FloorPlan1_v0', %s, 1, %s, %s, %s, %s, %s, %s, "
+                     "%s, %s, %s, %s, %s, %s, %s)",
+                     (run_id, frame.voxel_key.tolist(), frame.occupied.tolist(), frame.label_key.tolist(),
+                      [0] * len(frame.label_key), ["Apple"], frame.label_score.tolist(),
+                      *[frame.label_lo[:, a].tolist() for a in range(3)], *[frame.label_hi[:, a].tolist() for a in range(3)],
+                      frame.label_seam.tolist()))
+        conn.commit()
+        before = {t: conn.execute(sql).fetchall() for t, sql in tables.items()}
+    assert migrate.migrate(url) == ["0021_memory_agents"]
+    with psycopg.connect(url) as conn:
+        after = {t: conn.execute(sql).fetchall() for t, sql in tables.items()}
+        for t in tables:
+            names = [c.name for c in conn.execute(f"SELECT * FROM keqa.{t} LIMIT 0").description]
+            agent = names.index("agent")
+            assert [r[agent] for r in after[t]] == [0] * len(before[t]), t
+            assert [r[:agent] + r[agent + 1:] for r in after[t]] == [
+                r[:agent] + r[agent + 1:] if t == "memory_steps" else r for r in before[t]], t
+        # a second agent's two frames, pending, and its plan
+        monkeypatch.setattr(store, "FOLD_EVERY", 100)
+        run = store.get_run(conn, run_id)
+        assert run.steps == 2 and run.lost is None
+        conn.commit()      # the writers own their transactions
+        for step in (0, 1):
+            store.write_frame(conn, run, step, Pose(3, 0.9, 1, 0, 0), synthetic_frame(1, step), agent=1)
+        with conn.transaction():
+            conn.execute("INSERT INTO keqa.memory_plans SELECT room_id, run_id, seq, decision, step, 1 "
+                         "FROM keqa.memory_plans WHERE run_id = %s", (run_id,))
+        fused = _memory(conn, run_id)
+        assert conn.execute("SELECT count(*) FROM keqa.memory_frames").fetchone()[0] == 3
+    assert migrate.rollback(url, to="0020_linking_by_meaning") == ["0021_memory_agents"]
+    with psycopg.connect(url) as conn:
+        folded = _memory(conn, run_id, fused=False)
+        assert folded["voxels"] == fused["voxels"] and folded["labels"] == fused["labels"]
+        assert conn.execute("SELECT count(*) FROM keqa.memory_frames").fetchone()[0] == 0
+        assert conn.execute("SELECT step, x FROM keqa.memory_steps ORDER BY step").fetchall() == \
+            [(0, 1.0), (1, 3.0), (2, 1.0), (3, 3.0)]
+        assert conn.execute("SELECT step FROM keqa.memory_segments ORDER BY step").fetchall() == [(0,), (1,), (2,), (3,)]
+        assert conn.execute("SELECT seq FROM keqa.memory_plans ORDER BY seq").fetchall() == [(0,), (1,), (2,), (3,)]
+        assert store.get_run(conn, run_id).lost is None      # its steps account for its memory
+        assert conn.execute("SELECT agent FROM keqa.memory_steps ORDER BY step").fetchall() == [(0,), (1,), (0,), (1,)]
+    assert migrate.migrate(url) == ["0021_memory_agents"]
+    with psycopg.connect(url) as conn:     # each step's segments its agent's again
+        assert conn.execute("SELECT agent, step FROM keqa.memory_segments ORDER BY step").fetchall() == \
+            [(0, 0), (1, 1), (0, 2), (1, 3)]
+
