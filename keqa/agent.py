@@ -10,6 +10,18 @@ memory, categories, priors and knowledge but no ground-truth table, and the even
 ``AgentEvent`` s, whose ``metadata["objects"]`` and instance masks raise ``GroundTruthRead``. A
 read of either during a decision stops the episode with that error.
 
+Several agents (``agents=N``, 1 to 5) explore one room into one memory run: they start at N
+reachable positions spread apart (the simulator's start, then each next the reachable position
+farthest in grid moves from those taken: farthest-point sampling, ties to the lowest index), share
+one policy and so what it has claimed (the views taken and chosen, the cells those should show), and
+decide in turn: the agent that has taken the fewest actions (grid moves and frames: they act at the
+same time) goes next, deciding when its steps are done, on the memory all have filled and with the
+views the others chose and have not reached yet claimed. An agent with nothing left to do waits
+until another decides again. The episode's path is the longest agent's. Each agent's frames are its
+own steps (migration 0021); the others' bodies, drawn in its frames by the simulator, stand where
+their poses say, so their pixels are not fused (fusion's ``exclude``). They pass each other on the
+grid (a Teleport with forceAction, as the path is the measure).
+
 Transactions: the loop owns them. Every frame is one (store.write_frame), every decision one
 (read-only as keqa_agent, rolled back), every rebuild of objects one; callers hand the loop a
 connection with no transaction open.
@@ -51,6 +63,8 @@ REACH = 1.5              # metres from the agent, as ai2thor's default interacti
 SAME_OPENABLE = 0.25     # metres between the centres of two perceived openables taken for one
 MOVED_MARGIN = 0.01      # metres round a pulled-out drawer's box that move with it (its own faces lie on the box)
 AGENT_ROLE = "keqa_agent"
+MAX_AGENTS = 5
+BODY_MARGIN = 0.05       # metres round another agent's body whose surface points are not fused
 
 
 class GroundTruthRead(KeqaError):
@@ -229,6 +243,8 @@ class Context:
     rng: np.random.Generator
     opened: list[tuple[float, ...]] = field(default_factory=list)   # boxes opened so far
     camera_y: float = 0.675
+    agent: int = 0                # which agent decides (several explore one run: keqa.agent.explore)
+    others: list[int] = field(default_factory=list)     # the grid nodes the other agents stand on
 
 
 class Policy:
@@ -306,11 +322,17 @@ class Episode:
     decisions: list[float]
     built: dict
     rebuilds: list[float] = field(default_factory=list)     # seconds each rebuild of objects took
+    agent_moves: list[int] = field(default_factory=list)    # each agent's grid moves (moves: the longest)
+
+    @property
+    def agent_paths_m(self) -> list[float]:
+        return [m * GRID for m in (self.agent_moves or [self.moves])]
 
     def summary(self) -> dict:
         return {"run": self.run.run_id, "room": self.run.room_id, "stop_reason": self.stop_reason,
                 "frames": self.frames, "moves": self.moves, "path_m": self.path_m, "wall_s": round(self.wall_s, 3),
-                "decisions": len(self.decisions)} | self.built
+                "decisions": len(self.decisions), "agents": len(self.agent_moves or [self.moves]),
+                "agent_paths_m": self.agent_paths_m} | self.built
 
 
 def point_at(event, percept, category: str, box, centre_point=(0.5, 0.5)) -> tuple[float, float] | None:
@@ -341,22 +363,31 @@ def point_at(event, percept, category: str, box, centre_point=(0.5, 0.5)) -> tup
 
 
 class _Body:
-    """The simulator as the loop drives it: where the agent stands, what is open."""
+    """The simulator as the loop drives it: where the agent stands, what is open. ``agent``: which of
+    a controller's ``agents`` it is (several pass each other: their Teleports force it)."""
 
-    def __init__(self, controller, grid: Grid, camera_height: float, sense=None):
+    def __init__(self, controller, grid: Grid, camera_height: float, sense=None, agent: int = 0, agents: int = 1):
         self.sim, self.grid, self.camera_height = controller, grid, camera_height
         self.sense = sense or make_perception("gt")
-        start = controller.last_event.metadata["agent"]["position"]
+        self.agent = agent
+        self._args = {} if agents == 1 else {"agentId": agent}
+        self._moving = {} if agents == 1 else {"agentId": agent, "forceAction": True}
+        start = self._own(controller.last_event).metadata["agent"]["position"]
         self.here = grid.nearest(start["x"], start["z"])
         self.moves = 0
+        self.frames = 0
         self.event = None
         self.open: Open | None = None
         self.moved = None
 
+    def _own(self, event):
+        """This agent's event of a multi-agent controller's."""
+        return event.events[self.agent] if hasattr(event, "events") else event
+
     def _teleport(self, node: int, yaw: float, horizon: float):
         x, z = self.grid.xz[node]
-        event = self.sim.step(action="Teleport", position={"x": float(x), "y": self.grid.y, "z": float(z)},
-                              rotation={"x": 0, "y": yaw, "z": 0}, horizon=horizon)
+        event = self._own(self.sim.step(action="Teleport", position={"x": float(x), "y": self.grid.y, "z": float(z)},
+                                        rotation={"x": 0, "y": yaw, "z": 0}, horizon=horizon, **self._moving))
         if not event.metadata.get("lastActionSuccess", True):
             raise KeqaError(f"the simulator refused to go to ({x:g}, {z:g}): {event.metadata.get('errorMessage')}")
         return event
@@ -364,7 +395,7 @@ class _Body:
     def go(self, x: float, z: float, yaw: float, horizon: float):
         """Walk to (x, z) a grid move at a time, then turn and tilt; the event there."""
         target = self.grid.node(x, z)
-        yaw_now = float(self.sim.last_event.metadata["agent"]["rotation"]["y"])
+        yaw_now = float(self._own(self.sim.last_event).metadata["agent"]["rotation"]["y"])
         for n in self.grid.path(self.here, target):
             self._teleport(n, yaw_now, 0.0)
             self.here = n
@@ -380,7 +411,7 @@ class _Body:
 
     def open_(self, step: Open) -> bool:
         for point in self._pointing(step, step.box):
-            event = self.sim.step(action="OpenObject", x=point[0], y=point[1], forceAction=True)
+            event = self._own(self.sim.step(action="OpenObject", x=point[0], y=point[1], forceAction=True, **self._args))
             if event.metadata["lastActionSuccess"]:
                 break
         else:
@@ -396,9 +427,19 @@ class _Body:
         self.open, self.moved = None, None
         box = step.box if moved is None else moved[0]
         for point in [*self._pointing(step, box), *self._points(step)]:
-            if self.sim.step(action="CloseObject", x=point[0], y=point[1], forceAction=True).metadata["lastActionSuccess"]:
+            if self._own(self.sim.step(action="CloseObject", x=point[0], y=point[1], forceAction=True,
+                                       **self._args)).metadata["lastActionSuccess"]:
                 return True
         return False
+
+    def body(self) -> tuple[float, ...]:
+        """Where its body is, as another agent knows it from its pose: the box the simulator draws
+        (keqa.env.controller.agent_body), with a margin, down to below the floor."""
+        from keqa.env.controller import agent_body
+
+        x, z = self.grid.xz[self.here]
+        box = agent_body((x, self.grid.y, z), self.grid.y - 2.0, self.camera_height)
+        return tuple(float(v) for v in (box[0] - BODY_MARGIN).tolist() + (box[1] + BODY_MARGIN).tolist())
 
     def _points(self, step: Open):
         """Where to point to close it: where it was opened, then over its box (pulled out, where it slid)."""
@@ -447,23 +488,43 @@ def _planned(conn, run: store.Run) -> list[tuple[int, Step]]:
         (run.room_id, run.run_id)).fetchall()]
 
 
-def _record_plan(conn, run: store.Run, first_seq: int, decision: int, steps: list[Step]) -> None:
+def _record_plan(conn, run: store.Run, first_seq: int, decision: int, steps: list[Step], agent: int = 0) -> None:
     conn.commit()
     with conn.transaction(), conn.cursor() as cur:
-        cur.executemany("INSERT INTO keqa.memory_plans (room_id, run_id, seq, decision, step) VALUES (%s, %s, %s, %s, %s)",
-                        [(run.room_id, run.run_id, first_seq + n, decision, json.dumps(step_json(s)))
+        cur.executemany("INSERT INTO keqa.memory_plans (room_id, run_id, agent, seq, decision, step) "
+                        "VALUES (%s, %s, %s, %s, %s, %s)",
+                        [(run.room_id, run.run_id, agent, first_seq + n, decision, json.dumps(step_json(s)))
                          for n, s in enumerate(steps)])
+
+
+def spread_starts(grid: Grid, first: int, n: int) -> list[int]:
+    """``n`` start nodes: ``first``, then each next the node farthest in grid moves from those taken
+    (farthest-point sampling on the reachable grid; ties to the lowest index)."""
+    starts = [first]
+    nearest = grid.moves(first).copy()
+    for _ in range(1, n):
+        far = np.where(np.isfinite(nearest), nearest, -1.0)
+        if far.max() <= 0:
+            raise BadInput(f"the room's reachable grid has no room for {n} agents")
+        starts.append(int(np.argmax(far)))
+        nearest = np.minimum(nearest, grid.moves(starts[-1]))
+    return starts
 
 
 def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxel: float = DEFAULT_VOXEL,
             max_steps: int | None = None, seed: int = 0, resume: int | None = None, perception_flags: dict | None = None,
-            progress=None, before_commit=None, kind: str | None = None, extend: int | None = None) -> Episode:
+            progress=None, before_commit=None, kind: str | None = None, extend: int | None = None,
+            agents: int = 1) -> Episode:
     """Run ``policy`` in ``room`` into a new memory run (or continue run ``resume``) until it stops or
     the run holds ``max_steps`` frames; then the run's objects and relations are built.
 
     ``extend``: a finished run taken further for another question (several questions in turn): the
     agent starts where it stopped, with the memory it has; the episode counts only its own frames and
-    moves, and ``max_steps`` is its own budget."""
+    moves, and ``max_steps`` is its own budget.
+
+    ``agents``: how many agents explore the new run together (the module's docstring says how); the
+    episode's moves and path are the longest agent's, ``agent_moves`` each one's, ``max_steps`` the
+    frames of all."""
     from threadpoolctl import threadpool_limits
 
     from keqa.env import make_controller
@@ -476,6 +537,16 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
     run = None
     if resume is not None and extend is not None:
         raise BadInput("an episode either resumes a stopped run or extends a finished one, not both")
+    if not isinstance(agents, int) or not 1 <= agents <= MAX_AGENTS:
+        raise BadInput(f"--agents is 1 to {MAX_AGENTS}, not {agents!r}")
+    if agents > 1 and (resume is not None or extend is not None):
+        raise BadInput("several agents explore a new run: they neither resume nor extend one")
+    taken_on = resume if resume is not None else extend
+    if taken_on is not None:
+        given = store.get_run(conn, taken_on)
+        if int(given.settings.get("agents", 1)) > 1:
+            raise BadInput(f"run {given.run_id} is a run of {given.settings['agents']} agents: it is neither resumed "
+                           "nor explored further")
     if resume is not None:
         # claimed (its lock) until it is set done or interrupted, or this connection closes
         run = store.claim(conn, resume, room)
@@ -493,19 +564,26 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                     "perception": make_perception(perception, **flags).settings() | {"flags": flags},
                     "voxel": check_voxel(voxel), "free_stride": DEFAULT_FREE_STRIDE,
                     "free_lattice": DEFAULT_FREE_LATTICE, "width": WIDTH, "height": HEIGHT, "fov": FOV}
+        if agents > 1:
+            settings["agents"] = agents
     folder, controller = store.Folder(conn), None
     try:
         sense = make_perception(settings["perception"]["mode"], **settings["perception"].get("flags", {}))
         controller = make_controller(scene=room or run.room_id, width=settings["width"], height=settings["height"],
-                                     fieldOfView=settings["fov"])
+                                     fieldOfView=settings["fov"], **({"agentCount": agents} if agents > 1 else {}))
         reach = controller.step(action="GetReachablePositions")
         if not reach.metadata.get("lastActionSuccess", True) or not reach.metadata["actionReturn"]:
             raise KeqaError(f"the simulator found no reachable positions: {reach.metadata.get('errorMessage')}")
         grid = Grid(reach.metadata["actionReturn"])
         camera_height = float(reach.metadata["cameraPosition"]["y"]) - grid.y
-        body = _Body(controller, grid, camera_height, sense)
+        bodies = [_Body(controller, grid, camera_height, sense, k, agents) for k in range(agents)]
+        body = bodies[0]
+        if agents > 1:
+            yaw = float(controller.last_event.events[0].metadata["agent"]["rotation"]["y"])
+            for b, node in zip(bodies, spread_starts(grid, body.here, agents)):
+                b.here, b.event = node, b._teleport(node, yaw, 0.0)
         if run is None:
-            run = store.create_run(conn, room, settings)
+            run = store.create_run(conn, room, settings, agents=agents)
         rng = np.random.default_rng(seed)
         plan = _planned(conn, run)
         conn.commit()
@@ -534,52 +612,67 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         if body.open is not None:
             reopen, body.open = body.open, None
             body.open_(reopen)
-        seq = len(plan)
+        seqs = [len(plan)] + [0] * (agents - 1)
+        queues: list[list[Step]] = [queue] + [[] for _ in range(1, agents)]
+        body.frames = run.steps - first_step
+        waiting: dict[int, int] = {}     # agents with nothing to do: the decision count when they stopped
         decisions: list[float] = []
         rebuilds: list[float] = []
-        stop_reason = None
+        stop_reason, built_at = None, None
         stop_at = None if max_steps is None else first_step + max_steps
         try:
             while True:
                 if stop_at is not None and run.steps >= stop_at:
                     stop_reason = "budget"
                     break
-                if not queue:
+                ready = [k for k in range(agents) if k not in waiting or waiting[k] < decision]
+                if not ready:
+                    break
+                k = min(ready, key=lambda k: (bodies[k].moves + bodies[k].frames, k))   # acting at the same time
+                b = bodies[k]
+                if not queues[k]:
                     folder.wait()       # what the policy reads is the memory folds at fixed steps give
-                    if policy.wants_objects and run.steps:
+                    if policy.wants_objects and run.steps and built_at != run.steps:
                         t = time.perf_counter()
                         objects.build(conn, run)
                         conn.commit()
                         rebuilds.append(time.perf_counter() - t)
-                    ctx = Context(conn, run, grid, body.here, Pose.of(body.event or controller.last_event),
-                                  None if body.event is None else AgentEvent(body.event), decision, run.steps,
-                                  max_steps, rng, opened, camera_height)
+                        built_at = run.steps
+                    ctx = Context(conn, run, grid, b.here, Pose.of(b.event or b._own(controller.last_event)),
+                                  None if b.event is None else AgentEvent(b.event), decision, b.frames + first_step,
+                                  max_steps, rng, opened, camera_height, k,
+                                  [o.here for o in bodies if o is not b])
                     t = time.perf_counter()
                     out = _decide(conn, policy, ctx)
                     decisions.append(time.perf_counter() - t)
                     if isinstance(out, Stop):
                         stop_reason = out.reason
-                        break
+                        waiting[k] = decision
+                        continue
                     if not out:
                         raise KeqaError(f"policy {policy.name} proposed no step and gave no reason to stop")
-                    _record_plan(conn, run, seq, decision, out)
-                    seq += len(out)
+                    _record_plan(conn, run, seqs[k], decision, out, k)
+                    seqs[k] += len(out)
                     decision += 1
-                    queue = list(out)
+                    waiting.pop(k, None)
+                    queues[k] = list(out)
                     opened += [s.box for s in out if isinstance(s, Open)]
-                s = queue.pop(0)
+                s = queues[k].pop(0)
                 if isinstance(s, Open):
-                    body.close()
-                    body.open_(s)
+                    b.close()
+                    b.open_(s)
                     continue
                 if isinstance(s, Close):
-                    body.close()
+                    b.close()
                     continue
-                event = body.go(s.x, s.z, s.yaw, s.horizon)
+                event = b.go(s.x, s.z, s.yaw, s.horizon)
                 fv = frame_voxels(event, sense.perceive(event), settings["voxel"], settings["free_stride"],
-                                  settings.get("free_lattice", 1), moved=body.moved)
-                store.write_frame(conn, run, run.steps, Pose.of(event), fv, before_commit=before_commit,
+                                  settings.get("free_lattice", 1), moved=b.moved,
+                                  exclude=[o.body() for o in bodies if o is not b])
+                step = b.frames + (first_step if k == 0 else 0)
+                store.write_frame(conn, run, step, Pose.of(event), fv, agent=k, before_commit=before_commit,
                                   folder=folder)
+                b.frames += 1
                 if progress is not None:
                     progress(run.steps, max_steps)
             folder.close()
@@ -589,17 +682,19 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                 folder.close()      # a batch left unfolded is folded when the run is claimed again
             store.set_status(conn, run, "interrupted")
             raise
-        body.close()
+        for b in bodies:
+            b.close()
+        moves = [b.moves for b in bodies]
         if stop_reason == "budget" and kind == "full_scan":
             # a full scan stopped by its budget is one to resume
             store.set_status(conn, run, "interrupted")
-            return Episode(run, stop_reason, run.steps, body.moves, body.moves * GRID,
-                           time.perf_counter() - started, decisions, {})
+            return Episode(run, stop_reason, run.steps, max(moves), max(moves) * GRID,
+                           time.perf_counter() - started, decisions, {}, agent_moves=moves)
         built = objects.build(conn, run)
         conn.commit()
         store.set_status(conn, run, "done")
-        return Episode(run, stop_reason, run.steps - first_step, body.moves, body.moves * GRID,
-                       time.perf_counter() - started, decisions, built, rebuilds)
+        return Episode(run, stop_reason, run.steps - first_step, max(moves), max(moves) * GRID,
+                       time.perf_counter() - started, decisions, built, rebuilds, moves)
     finally:
         if controller is not None:
             controller.stop()

@@ -75,17 +75,21 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
                        perception: str = "gt", max_steps: int | None = None, seed: int = 0,
                        evaluation: str | None = None, question_id: str | None = None,
                        perception_flags: dict | None = None, reuse_scan: bool = False,
-                       extend: int | None = None) -> dict:
+                       extend: int | None = None, agents: int = 1) -> dict:
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
     ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception stands in
     (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
-    instead of a new one (the question after another, in the same room)."""
+    instead of a new one (the question after another, in the same room). ``agents``: how many agents
+    explore the new run together (keqa.agent.explore); the episode's path is the longest agent's."""
     from keqa import agent
 
     if policy not in POLICY_NAMES:
         raise BadInput(f"unknown policy {policy!r}", hint="policies: " + ", ".join(POLICY_NAMES))
     if programs.plan_sql is None and policy != "full":
         raise BadInput("the planners need the question's plan program")
+    if agents != 1 and policy == "full":
+        raise BadInput("the full scan is one agent's: several agents explore with a planner",
+                       hint="--policy mcts, greedy or frontier")
     if extend is not None and policy == "full":
         raise BadInput("the full scan does not depend on the question: it takes no run further",
                        hint="--policy mcts, greedy or frontier")
@@ -98,7 +102,8 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
         episode = agent.Episode(reused, "scanned", reused.steps, moves, moves * agent.GRID, 0.0, [], {})
     else:
         episode = agent.explore(conn, room, make_policy(policy, triplets), perception=perception,
-                                max_steps=max_steps, seed=seed, perception_flags=perception_flags, extend=extend)
+                                max_steps=max_steps, seed=seed, perception_flags=perception_flags, extend=extend,
+                                agents=agents)
     error, answer = None, None
     try:
         answer = answer_on(conn, programs.answer_sql, room, "memory", episode.run.run_id)
@@ -112,15 +117,19 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     with conn.transaction():
         episode_id = conn.execute(
             """INSERT INTO keqa.episodes (evaluation, room_id, run_id, question_id, question, answer_sql, plan_sql,
-                   policy, settings, answer, error, stop_reason, frames, moves, path_m, wall_s, decisions)
-               VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s) RETURNING episode_id""",
+                   policy, settings, answer, error, stop_reason, frames, moves, path_m, wall_s, decisions, agents,
+                   agent_paths_m, agent_moves)
+               VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s)
+               RETURNING episode_id""",
             (evaluation, room, episode.run.run_id, question_id, question, programs.answer_sql, programs.plan_sql,
              policy, json.dumps(settings), None if answer is None else json.dumps(answer), error,
-             episode.stop_reason, episode.frames, episode.moves, episode.path_m, wall, episode.decisions)
+             episode.stop_reason, episode.frames, episode.moves, episode.path_m, wall, episode.decisions,
+             len(episode.agent_paths_m), episode.agent_paths_m, episode.agent_moves or [episode.moves])
         ).fetchone()[0]
     return {"episode": episode_id, "run": episode.run.run_id, "answer": answer, "error": error,
             "stop_reason": episode.stop_reason, "frames": episode.frames, "moves": episode.moves,
             "path_m": episode.path_m, "wall_s": round(wall, 2), "decision_s": episode.decisions,
+            "agents": len(episode.agent_paths_m), "agent_paths_m": episode.agent_paths_m,
             "objects": episode.built.get("objects")}
 
 

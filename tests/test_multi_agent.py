@@ -191,3 +191,113 @@ def test_migration_0021_keeps_a_run_as_agent_0s_and_its_rollback_keeps_a_run_of_
         assert conn.execute("SELECT agent, step FROM keqa.memory_segments ORDER BY step").fetchall() == \
             [(0, 0), (1, 1), (0, 2), (1, 3)]
 
+
+# ---- agents in each other's frames -----------------------------------------------------------------
+
+def test_agents_are_drawn_in_each_others_frames_and_not_fused(url):
+    """Agent 1 a metre in front of agent 0: agent 0's frame shows its body (depth to its front, no object
+    nor category there), and fusion with the body's box excluded puts no voxel in it."""
+    import math
+
+    from keqa.agent import BODY_MARGIN
+    from keqa.env import make_controller
+    from keqa.env.controller import agent_body
+    from keqa.perception import make_perception
+    from keqa.perception.fusion import frame_voxels, unpack
+
+    c = make_controller(scene=ROOM, width=120, height=120, fieldOfView=90, agentCount=2)
+    try:
+        reach = np.array([[p["x"], p["z"]] for p in c.step(action="GetReachablePositions").metadata["actionReturn"]])
+        y = c.last_event.events[0].metadata["agent"]["position"]["y"]
+        pairs = [(a, b) for a in reach for b in reach if 0.99 < np.linalg.norm(a - b) < 1.01]
+        a, b = pairs[0]
+        yaw = math.degrees(math.atan2(b[0] - a[0], b[1] - a[1])) % 360
+        c.step(action="Teleport", position={"x": float(b[0]), "y": y, "z": float(b[1])}, agentId=1, forceAction=True)
+        seen = c.step(action="Teleport", position={"x": float(a[0]), "y": y, "z": float(a[1])},
+                      rotation={"x": 0, "y": yaw, "z": 0}, horizon=0.0, agentId=0).events[0]
+        centre = seen.depth_frame[60, 60]
+        assert abs(centre - 0.8) < 0.05 and seen.instance_ids[60, 60] == -1
+        percept = make_perception("gt").perceive(seen)
+        assert percept.labels[60, 60] == -1
+        box = agent_body((b[0], y, b[1]), y - 2.0, 0.675)
+        box = np.concatenate([box[0] - BODY_MARGIN, box[1] + BODY_MARGIN])
+        inside = lambda fv: ((unpack(fv.voxel_key[fv.occupied == 1]) + 0.5) * 0.05 >= box[:3]).all(1) & \
+            ((unpack(fv.voxel_key[fv.occupied == 1]) + 0.5) * 0.05 <= box[3:]).all(1)  # noqa: E731
+        assert inside(frame_voxels(seen, percept)).sum() > 10
+        assert inside(frame_voxels(seen, percept, exclude=[tuple(box)])).sum() == 0
+        c.step(action="Teleport", position={"x": float(reach[-1][0]), "y": y, "z": float(reach[-1][1])}, agentId=1,
+               forceAction=True)
+        alone = c.step(action="Teleport", position={"x": float(a[0]), "y": y, "z": float(a[1])},
+                       rotation={"x": 0, "y": yaw, "z": 0}, horizon=0.0, agentId=0).events[0]
+        assert alone.depth_frame[60, 60] > centre + 0.1 or not np.array_equal(alone.depth_frame, seen.depth_frame)
+    finally:
+        c.stop()
+
+
+# ---- the loop with N agents ----------------------------------------------------------------------
+
+TRIPLETS = [{"object1_category": "SoapBar", "relation": "on", "object2_category": "CounterTop"},
+            {"object1_category": "SoapBar", "relation": "near", "object2_category": "Sink"}]
+
+
+def _rows(conn, run_id: int) -> dict:
+    return {"steps": conn.execute("SELECT agent, step, x, z, yaw, horizon, voxels FROM keqa.memory_steps "
+                                  "WHERE run_id = %s ORDER BY agent, step", (run_id,)).fetchall(),
+            "plan": conn.execute("SELECT agent, seq, decision, step FROM keqa.memory_plans WHERE run_id = %s "
+                                 "ORDER BY agent, seq", (run_id,)).fetchall(),
+            "objects": conn.execute("SELECT object_id, category, box::text FROM keqa.perceived_objects "
+                                    "WHERE run_id = %s ORDER BY 1", (run_id,)).fetchall()}
+
+
+def test_two_agents_explore_one_memory_the_longest_path_is_the_episodes_and_the_same_seed_the_same(url):
+    from keqa.agent import explore
+    from keqa.planner.policies import MCTSPolicy
+
+    out = []
+    with psycopg.connect(url) as conn:
+        for _ in range(2):
+            e = explore(conn, ROOM, MCTSPolicy(TRIPLETS), max_steps=40, seed=3, agents=2)
+            out.append((e, _rows(conn, e.run.run_id)))
+        conn.commit()
+        (e, rows), (_, again) = out
+        assert rows == again and e.stop_reason in ("covered", "budget")
+        assert len(e.agent_moves) == 2 and e.moves == max(e.agent_moves) and e.path_m == e.moves * 0.25
+        agents = {r[0] for r in rows["steps"]}
+        assert agents == {0, 1} and e.frames == len(rows["steps"]) <= 40
+        for agent in (0, 1):        # each agent's own steps from 0, and its own look-around first
+            steps = [r for r in rows["steps"] if r[0] == agent]
+            assert [r[1] for r in steps] == list(range(len(steps))) and len(steps) >= 12
+        first = [next(r for r in rows["steps"] if r[0] == a) for a in (0, 1)]
+        assert (first[0][2], first[0][3]) != (first[1][2], first[1][3])      # two starts, apart
+        assert conn.execute("SELECT agents, settings->'agents' FROM keqa.memory_runs WHERE run_id = %s",
+                            (e.run.run_id,)).fetchone() == (2, 2)
+
+
+def test_spread_starts_are_farthest_apart_on_the_grid():
+    from keqa.agent import Grid, spread_starts
+
+    grid = Grid([{"x": x * 0.25, "y": 0.9, "z": 0.0} for x in range(9)])      # a corridor of 9 positions
+    assert spread_starts(grid, 0, 3) == [0, 8, 4]
+
+
+def test_ask_explore_with_two_agents_answers_and_records_each_path(url):
+    import json
+    import subprocess
+
+    from conftest import KEQA
+
+    question = "How many towels are there in the room?"
+    done = subprocess.run([*KEQA, "ask", question, "--scene", ROOM, "--explore", "--agents", "2", "--max-steps", "30",
+                           "--json"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = json.loads(done.stdout)
+    assert isinstance(out["answer"], int) and out["agents"] == 2 and len(out["agent_paths_m"]) == 2
+    assert out["path_m"] == max(out["agent_paths_m"])
+    with psycopg.connect(url) as conn:
+        row = conn.execute("SELECT agents, agent_paths_m, path_m, moves, agent_moves FROM keqa.episodes "
+                           "WHERE episode_id = %s", (out["episode"],)).fetchone()
+    assert row[0] == 2 and row[1] == out["agent_paths_m"] and row[2] == max(row[1]) and row[3] == max(row[4])
+    bad = subprocess.run([*KEQA, "ask", question, "--scene", ROOM, "--explore", "--agents", "2", "--policy", "full"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) <= 2
+

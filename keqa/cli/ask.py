@@ -30,13 +30,19 @@ def ask(
                             "a finished run to explore further for this question (questions in turn)."),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="With --explore: at most this many frames."),
     seed: int = typer.Option(0, "--seed", help="With --explore: the planner's seed (the same seed, the same episode)."),
+    agents: int = typer.Option(1, "--agents", help="With --explore: 1 to 5 agents explore one memory together "
+                               "(the path is the longest agent's)."),
 ) -> None:
     """Answer a question in a room: the model writes the programs, PostgreSQL runs them.
 
     A running `keqa serve` answers it, without loading the model again."""
+    if not 1 <= agents <= 5:
+        raise BadInput(f"--agents is 1 to 5, not {agents}")
+    if agents > 1 and not explore:
+        raise BadInput("--agents needs --explore")
     if explore or graph == "memory":
         return _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, policy, perception, run,
-                              max_steps, seed)
+                              max_steps, seed, agents)
     from keqa import serve
 
     if graph != "gt":
@@ -85,7 +91,7 @@ def answer_text(conn, answer) -> str:
 
 
 def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, policy, perception, run, max_steps,
-                   seed) -> None:
+                   seed, agents=1) -> None:
     """--explore (a new run, then the answer on it) or --graph memory --run RUN (the answer on that run)."""
     from keqa import answer as answering
     from keqa.db import connect, migrate
@@ -99,12 +105,14 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
         raise BadInput(f"unknown policy {policy!r}", hint="policies: " + ", ".join(answering.POLICY_NAMES))
     if perception not in MODES:
         raise BadInput(f"unknown perception {perception!r}", hint="perception modes: " + ", ".join(MODES))
+    if agents > 1 and (policy == "full" or run is not None):
+        raise BadInput("several agents explore a new run with a planner (not the full scan, nor --run)")
     migrate.migrate()
     with connect() as conn:
         programs = answering.programs_for(conn, question, beam)
         if explore:
             out = answering.explore_and_answer(conn, scene, question, programs, policy=policy, perception=perception,
-                                               max_steps=max_steps, seed=seed, extend=run)
+                                               max_steps=max_steps, seed=seed, extend=run, agents=agents)
             if out["error"]:
                 raise BadInput(out["error"])
             result = out["answer"]
@@ -113,7 +121,8 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
             out = {"run": run}
         text = answer_text(conn, result)
     if as_json:
-        fields = {k: out[k] for k in ("run", "stop_reason", "frames", "moves", "path_m", "wall_s", "episode") if k in out}
+        fields = {k: out[k] for k in ("run", "stop_reason", "frames", "moves", "path_m", "wall_s", "episode", "agents",
+                                      "agent_paths_m") if k in out}
         print(json.dumps({"question": question, "scene": scene, "answer": result, "answer_sql": programs.answer_sql,
                           "plan_sql": programs.plan_sql, "graph": "memory", **fields}))
         return
@@ -122,6 +131,9 @@ def _ask_on_memory(question, scene, graph, show_sql, beam, as_json, explore, pol
         console.print(f"[dim]explored with {policy}: path {out['path_m']:.2f} m ({out['moves']} grid moves), "
                       f"{out['frames']} frames, stopped: {out['stop_reason']}; run {out['run']}, "
                       f"{out['wall_s']:.1f} s[/dim]", highlight=False)
+        if out.get("agents", 1) > 1:
+            console.print(f"[dim]{out['agents']} agents; paths " + ", ".join(f"{p:.2f}" for p in out["agent_paths_m"])
+                          + " m (the longest is the path)[/dim]", highlight=False)
     if show_sql:
         console.print(f"[dim]answer SQL:[/dim] {programs.answer_sql}", highlight=False, soft_wrap=True)
         console.print(f"[dim]plan SQL:[/dim] {programs.plan_sql}", highlight=False, soft_wrap=True)

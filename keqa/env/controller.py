@@ -12,7 +12,10 @@ have) raises BadInput, so a wrong program fails loudly.
 
 What ``visible`` means: the object has a pixel in the agent's current frame whose point lies
 within ``visibilityDistance`` (1.5 m, ai2thor's default) of the camera: in view, not occluded,
-near. Agents are not drawn in each other's frames; they do collide with each other.
+near. Agents are drawn in each other's frames, each as a box of its body (``agent_body``: the
+capsule's width, from the floor to just over its camera), with no object: depth, and no instance
+or category (-1, none) in the segmentation. They collide with each other, unless a Teleport says
+forceAction (the exploring loop's agents pass each other so).
 """
 
 from __future__ import annotations
@@ -41,6 +44,34 @@ ACTIONS = (*MOVES, "RotateLeft", "RotateRight", "LookUp", "LookDown", "Teleport"
 IGNORED_INIT = {"agentMode", "snapToGrid", "quality", "platform", "headless", "server_class", "local_executable_path",
                 "makeAgentsVisible", "renderNormalsImage", "continuousMode", "x_display", "commit_id",
                 "branch", "start_unity", "host", "port", "gpu_device", "visibilityScheme"}
+
+
+AGENT_TOP = 0.1          # metres: an agent's body reaches this far over its camera
+AGENT_SHADE = (96, 96, 112)     # RGB of an agent's body in another's frame
+
+
+def agent_body(position, floor_y: float, camera_height: float) -> np.ndarray:
+    """(2, 3): the box an agent standing at ``position`` fills, as the others' frames show it."""
+    p = np.asarray(position, dtype=float)
+    return np.array([[p[0] - AGENT_RADIUS, floor_y, p[2] - AGENT_RADIUS],
+                     [p[0] + AGENT_RADIUS, p[1] + camera_height + AGENT_TOP, p[2] + AGENT_RADIUS]])
+
+
+def _ray_boxes(origin: np.ndarray, rays: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(n,) the least t > 0 at which ``origin`` + t * ray enters one of ``boxes`` (k, 2, 3); inf where
+    none (a box the origin is inside is not seen)."""
+    best = np.full(len(rays), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = 1.0 / rays
+        for lo, hi in boxes:
+            if ((origin > lo) & (origin < hi)).all():
+                continue
+            a, b = (lo - origin) * inverse, (hi - origin) * inverse
+            near = np.nanmax(np.minimum(a, b), axis=1)
+            far = np.nanmin(np.maximum(a, b), axis=1)
+            hit = (far >= near) & (near > 0)
+            best = np.where(hit & (near < best), near, best)
+    return best
 
 
 def _xyz(v) -> dict:
@@ -302,7 +333,7 @@ class Controller:
                 new[k] = float(p[key])
         yaw = agent.yaw if rotation is None else float(rotation["y"] if isinstance(rotation, dict) else rotation)
         horizon = agent.horizon if horizon is None else float(horizon)
-        self._check_pose(new, horizon, agent_id)
+        self._check_pose(new, horizon, agent_id, others=not forceAction)
         agent.position, agent.yaw, agent.horizon = new, yaw % 360.0, horizon
         return True, ""
 
@@ -471,7 +502,7 @@ class Controller:
                 return i
         return None
 
-    def _check_pose(self, position: np.ndarray, horizon: float, agent_id: int) -> None:
+    def _check_pose(self, position: np.ndarray, horizon: float, agent_id: int, others: bool = True) -> None:
         xz = position[[0, 2]]
         low, high = HORIZON_LIMITS
         if not low <= horizon <= high:
@@ -485,7 +516,7 @@ class Controller:
             raise BadInput(f"position {where} is not free: {self.nav.blocker(xz)} is within "
                            f"{self.nav.radius:g} m of it",
                            hint="GetReachablePositions lists where an agent can stand")
-        other = self._agent_in_the_way(xz, agent_id)
+        other = self._agent_in_the_way(xz, agent_id) if others else None
         if other is not None:
             raise BadInput(f"position {where} is taken by agent {other}")
 
@@ -505,6 +536,7 @@ class Controller:
     def _observe(self, agent_id: int, action: str, ok: bool, message: str, value=None) -> Event:
         agent = self.agents[agent_id]
         view, c2w = self._render(agent)
+        view = self._with_agents(view, c2w, agent_id)
         visible = self._visible(view)
         cam = c2w[:3, 3]
         entries, centres, indices = self._entries()
@@ -523,6 +555,27 @@ class Controller:
             "actionReturn": value,
         }
         return Event(self, agent_id, view, metadata, self.intrinsics, c2w)
+
+    def _with_agents(self, view: Frame, c2w: np.ndarray, agent_id: int) -> Frame:
+        """The view with the other agents' bodies in it (nearer than what the room shows there)."""
+        if self.agent_count == 1:
+            return view
+        boxes = np.array([agent_body(a.position, self.room.floor_y, self.camera_height)
+                          for i, a in enumerate(self.agents) if i != agent_id])
+        rays = self.intrinsics.pixel_rays_as(np.float64).reshape(-1, 3) @ c2w[:3, :3].T
+        t = _ray_boxes(c2w[:3, 3], rays, boxes).reshape(view.depth.shape)
+        body = np.isfinite(t) & ((t < view.depth) | (view.depth <= 0))
+        if not body.any():
+            return view
+        depth = np.where(body, t, view.depth).astype(np.float32)
+        index = np.where(body, -1, view.object_index).astype(np.int32)
+
+        def shade():
+            rgb = view.rgb.copy()
+            rgb[body] = AGENT_SHADE
+            return rgb
+
+        return Frame(shade, depth, index)
 
     def _visible(self, view: Frame) -> np.ndarray:
         """(objects,) whether each object has a pixel in the view within visibility_distance of

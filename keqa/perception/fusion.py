@@ -145,11 +145,12 @@ def segments_of(voxel: np.ndarray, voxels: np.ndarray, labels: np.ndarray, insta
 
 def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
                  free_stride: int = DEFAULT_FREE_STRIDE, free_lattice: int = DEFAULT_FREE_LATTICE,
-                 moved=None) -> FrameVoxels:
+                 moved=None, exclude=()) -> FrameVoxels:
     """The frame's voxel observations. ``moved`` ((x0, y0, z0, x1, y1, z1), (dx, dy, dz)): what the
     agent moved by opening it (a drawer it pulled out, with what it holds): surface points seen in
     that box are fused where they rest once it closes, shifted back (free space is where the rays
-    went)."""
+    went). ``exclude``: boxes (x0, y0, z0, x1, y1, z1) whose surface points are no part of the room
+    (the other agents' bodies, where their poses say they stand): their pixels are not fused at all."""
     depth = np.asarray(event.depth_frame, dtype=np.float64)
     h, w = depth.shape
     intr = _intrinsics(w, h, float(event.metadata.get("fov", DEFAULT_FOV)))
@@ -157,6 +158,12 @@ def frame_voxels(event, percept: Percept, voxel: float = DEFAULT_VOXEL,
     surface = np.isfinite(depth) & (depth > 0) & (depth < MAX_RANGE)
 
     points = back_project(depth, intr, c2w, mask=surface)        # row-major over `surface`
+    if len(exclude):
+        boxes = np.asarray(exclude, dtype=float).reshape(-1, 2, 3)
+        other = ((points[:, None] >= boxes[None, :, 0]) & (points[:, None] <= boxes[None, :, 1])).all(axis=2).any(axis=1)
+        rows, cols = np.nonzero(surface)
+        surface[rows[other], cols[other]] = False
+        points = points[~other]
     seen_at = points
     if moved is not None:
         box = np.asarray(moved[0], dtype=float).reshape(2, 3)
