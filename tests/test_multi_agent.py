@@ -301,3 +301,27 @@ def test_ask_explore_with_two_agents_answers_and_records_each_path(url):
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) <= 2
 
+
+def test_eval_agents_records_resumes_and_scores_against_one_agent(url):
+    import json
+    import subprocess
+
+    from conftest import KEQA
+    from keqa.dataset import generate as gen
+
+    load_rooms(url, [426], 1)
+    gen.generate("keqa", ["FloorPlan426_v0"], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "agents", "--name", "agents-tiny", "--rooms", "1", "--agents", "1,2", "--max-steps", "13",
+            "--json"]
+    first = subprocess.run([*base, "--limit", "1"], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    second = subprocess.run(base, capture_output=True, text=True)
+    assert second.returncode == 0, second.stderr
+    with psycopg.connect(url) as conn:
+        rows = conn.execute("SELECT agents, frames, path_m, agent_paths_m FROM keqa.episodes "
+                            "WHERE evaluation = 'agents-tiny' ORDER BY episode_id").fetchall()
+    assert [r[0] for r in rows] == [1, 2] and all(r[1] <= 13 and r[2] == max(r[3]) for r in rows)
+    report = json.loads(second.stdout)
+    assert list(report["settings"]) == ["1", "2"] and report["settings"]["1"]["accuracy_vs_one"] == 0.0
+    again = subprocess.run(base, capture_output=True, text=True)       # nothing left to run: the same rows
+    assert again.returncode == 0 and json.loads(again.stdout) == report

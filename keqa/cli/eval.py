@@ -238,16 +238,68 @@ def turns(
         if not score_only:
             evaluation.run(conn, name, rooms, turns, subset, policy, perception, max_steps, seed, progress, limit)
         report = evaluation.score(conn, name)
+    _report(report, evaluation.markdown(report), markdown, as_json,
+            f"{name}: questions in turn per test room ({report['rooms']} rooms)")
+
+
+@app.command()
+def agents(
+    name: str = typer.Option("agents", "--name", help="The evaluation's name: its episodes are recorded under it, "
+                             "and a second run goes on with those not recorded or re-scores them."),
+    rooms: int = typer.Option(20, "--rooms", min=1, help="Test rooms (stratified by room type)."),
+    agents: str = typer.Option("1,2,3,4,5", "--agents", help="Agent counts, 1 to 5 (one agent is the reference)."),
+    subset: str = typer.Option("keqa", "--subset", help="keqa or extension."),
+    policy: str = typer.Option("mcts", "--policy", help="mcts, greedy or frontier."),
+    perception: str = typer.Option("gt", "--perception", help="gt, noisy or learned."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames of all agents) of an episode."),
+    seed: int = typer.Option(0, "--seed", help="The planner's seed."),
+    limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now."),
+    score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
+    markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Several agents in one room, one memory, per test room's first question: accuracy, the longest
+    agent's path and the speed-up against one agent, for each number of agents."""
+    from keqa.db import migrate
+    from keqa.errors import BadInput
+    from keqa.eval import agents as evaluation
+    from keqa.eval.explore import episode_line
+    from keqa.paths import writable_file
+
+    counts = evaluation.parse_agents(agents)
+    if subset not in ("keqa", "extension"):
+        raise BadInput(f"unknown subset {subset!r}", hint="keqa or extension")
+    if markdown is not None:
+        writable_file(markdown, "--markdown")
+
+    def progress(room, n, out):
+        if not as_json:
+            console.print(f"{room} with {n} agent{'s' if n > 1 else ''}: {episode_line(out)}", highlight=False)
+
+    migrate.migrate()
+    with connect() as conn:
+        if not score_only:
+            evaluation.run(conn, name, rooms, tuple(counts), subset, policy, perception, max_steps, seed, progress,
+                           limit)
+        report = evaluation.score(conn, name)
+    _report(report, evaluation.markdown(report), markdown, as_json,
+            f"{name}: agents in one room, one memory ({report['rooms']} rooms)")
+
+
+def _report(report: dict, table: str, markdown: Path | None, as_json: bool, title: str) -> None:
+    """An evaluation's score: its Markdown table to ``markdown`` if given, then JSON or the title and table."""
+    from keqa.errors import BadInput
+
     if markdown is not None:
         try:
-            markdown.write_text(evaluation.markdown(report))
+            markdown.write_text(table)
         except OSError as err:
             raise BadInput(f"cannot write {markdown}: {err.strerror}") from None
     if as_json:
         print(json.dumps(report, indent=2))
         return
-    print(f"{name}: questions in turn per test room ({report['rooms']} rooms)\n")
-    print(evaluation.markdown(report), end="")
+    print(title + "\n")
+    print(table, end="")
 
 
 @app.command()
