@@ -73,8 +73,11 @@ CASES = [
     (["dataset", "show"], ["FloorPlan999_v0"], "db", 2, "no questions for room"),
     (["ask"], ["How many apples are there?", "--scene", "FloorPlan999_v0"], "db", 2, "unknown room FloorPlan999_v0"),
     (["ask"], ["How many apples are there?", "--scene", "FloorPlan1_v0", "--beam", "0"], {}, 2, "--beam"),
-    (["ask"], ["How many zorblax are near the sink?", "--scene", "FloorPlan1_v0"], DOWN, 2,
+    # words the program would leave out are refused before any database; a word read as an object's
+    # name is refused once the database says no object is called so
+    (["ask"], ["How many apples are near the sink in zorblax?", "--scene", "FloorPlan1_v0"], DOWN, 2,
      "could not read the word 'zorblax'"),
+    (["ask"], ["How many zorblax are near the sink?", "--scene", "FloorPlan1_v0"], "db", 2, "'zorblax'"),
     (["serve"], [], BAD_HOME, 2, "is not a usable folder"),
     (["serve"], [], DOWN, 3, "cannot connect to PostgreSQL"),
     (["train", "synth"], ["--model", "gpt"], DOWN, 2, "unknown model 'gpt'"),
