@@ -169,7 +169,8 @@ def test_a_question_keqa_cannot_read_names_the_words_and_offers_a_reading(room):
 
 
 def test_no_reading_is_offered_where_none_reads(room):
-    run = subprocess.run([*KEQA, "ask", "How many florbs are on the dining table?", "--scene", room],
+    # ("How many florbs ...?" now reads as "How many floors ...?", which the shipped model reads)
+    run = subprocess.run([*KEQA, "ask", "How many apples are on the dining table in florbs?", "--scene", room],
                          capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.startswith("error: keqa could not read the word 'florbs' of the question\n")
