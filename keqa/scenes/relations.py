@@ -55,9 +55,10 @@ PARENTS = f"""
 # where its object stops being visible, so an object resting on a surface reads as touching it
 # exactly, while in the ground truth most resting objects sink a few millimetres into their support
 # (80% of the 'on' pairs of the FloorPlan2* rooms' variant 0 are not 'above'); memory asks for a
-# gap (PERCEIVED_GAP) before it calls one 'above' the other. 1 mm: boxes made of the surface points
-# seen are exact to well under that, and most of the ground truth's 'above' pairs are 0-9 mm apart
-# (on the 12 test rooms' gt scans, 1 cm lost a quarter of them: relation F1 0.921 -> 0.930 at 1 mm).
+# gap (PERCEIVED_GAP) before it calls one 'above' the other. 1 mm, chosen on gt scans of six training
+# rooms (bench/tune_gap.py: answers 83.3% at 1 and 2 mm, 81.7% at 0 and from 7.5 mm up); boxes made
+# of the surface points seen are exact to well under that, and most of the ground truth's 'above'
+# pairs are 0-9 mm apart.
 def _relations(table: str, into: str, run: str = "", gap: str = "0") -> str:
     return f"""
     INSERT INTO {into}
