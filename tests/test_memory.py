@@ -131,10 +131,12 @@ def test_a_fold_that_fails_stops_the_scan_and_the_resume_folds_its_batch_in_orde
             while time.monotonic() < deadline:
                 pids = [p for (p,) in blocker.execute(
                     "SELECT pid FROM pg_stat_activity WHERE datname = current_database() AND wait_event_type = 'Lock' "
-                    "AND query LIKE '%memory_frame_voxels_through%'")]
+                    "AND query LIKE '%frame_voxels_through%'")]
                 if pids:
                     break
                 time.sleep(0.05)
+            if len(pids) != 1:
+                blocker.rollback()      # let the fold go on, or the scan waits for it for ever
             assert len(pids) == 1
             blocker.execute("SELECT pg_terminate_backend(%s)", (pids[0],))
             blocker.rollback()
@@ -275,6 +277,8 @@ def test_migration_0011_keeps_a_memory_and_its_rollback_folds_pending_frames(db_
 
         # Three frames fused at 0011, none folded: one sees voxel (0, -3, 4) again and a new one.
         monkeypatch.setattr(store, "FOLD_EVERY", 100)
+        # memory_frames as step 0011 made it: no agent column yet (step 0022)
+        monkeypatch.setattr(store, "_FRAME", store._FRAME.replace("agent, ", "").replace("%(agent)s, ", ""))
         run = store.Run(run_id, "FloorPlan1_v0", {"voxel": 0.05}, "running", 0)    # (get_run reads step 0018's view)
         conn.commit()      # the writers own their transactions
         apple = categories().index("Apple")
