@@ -415,6 +415,10 @@ UNCURATED_CANONICALS = {
     "Is the number of items that are a kind of useful tool close to a statue or items that are part of a dresser "
     "on top of a dresser greater than the number of drawers that are above the cabinet and are close to a bowl "
     "and are a kind of mostly square and are near the desk lamp?",
+    # HasProperty "usually crispy" and "round": no clause of the curated graph (kg_curated_clauses has
+    # neither), so no training question says them; the retrained pointer refuses these two
+    "Is the number of items that are usually crispy by an egg smaller than the number of cups close to a dining table?",
+    "Is there an item that is round next to a pepper shaker here?",
 }
 
 
