@@ -138,7 +138,10 @@ def _finished_scan(conn, room: str, perception: str, flags: dict | None):
 
     row = conn.execute(
         """SELECT r.run_id FROM keqa.memory_runs r WHERE r.room_id = %s AND r.status = 'done'
-              AND r.settings->>'kind' = 'full_scan' AND r.settings->'perception'->>'mode' = %s
+              AND (r.settings->>'kind' = 'full_scan'       -- keqa scan's, or an episode's that scanned it all
+                   OR r.settings->>'kind' = 'full' AND EXISTS (SELECT 1 FROM keqa.episodes e
+                       WHERE e.room_id = r.room_id AND e.run_id = r.run_id AND e.stop_reason = 'scanned'))
+              AND r.settings->'perception'->>'mode' = %s
               AND coalesce(r.settings->'perception'->'flags', '{}') = %s::jsonb
               AND EXISTS (SELECT 1 FROM keqa.memory_plans p WHERE p.room_id = r.room_id AND p.run_id = r.run_id)
             ORDER BY r.run_id DESC LIMIT 1""", (room, perception, json.dumps(flags or {}))).fetchone()

@@ -349,3 +349,47 @@ def test_eval_turns_asks_in_turn_on_one_run_and_goes_on_from_the_last_turn(url):
     assert list(report["settings"]) == ["1", "2"] and report["settings"]["2"]["episodes"] == 2
     one = report["settings"]["1"]
     assert one["speed_up"] == 1.0 or (one["path_per_question_m"] == 0 and one["speed_up"] is None)
+
+
+def test_eval_paper_runs_its_parts_resumes_and_writes_the_tables_beside_the_papers(url, tmp_path):
+    """Issue 12.3: the paper's tables from four recorded parts. --limit stops after three episodes, the
+    next run goes on with the rest and runs none twice, --score-only re-scores; the ablation's rows,
+    the agents' settings, the paper's figures beside ours, CSV and PNGs."""
+    from keqa.dataset import generate as gen
+    from keqa.eval.paper import PAPER_ABLATION
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "paper", "--name", "tables", "--rooms", "1", "--max-steps", "13", "--json"]
+
+    def recorded():
+        with psycopg.connect(url) as conn:
+            return conn.execute("SELECT evaluation, policy, agents, frames FROM keqa.episodes "
+                                "WHERE evaluation LIKE 'tables/%' ORDER BY episode_id").fetchall()
+
+    first = subprocess.run([*base, "--parts", "gt,learned", "--limit", "3"], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert [r[:2] for r in recorded()] == [("tables/gt", "full"), ("tables/gt", "mcts"), ("tables/learned", "full")]
+    out = tmp_path / "tables"
+    for _ in range(2):          # the second run finds everything recorded and runs nothing
+        done = subprocess.run([*base, "--parts", "gt,learned,agents", "--out", str(out)], capture_output=True,
+                              text=True)
+        assert done.returncode == 0, done.stderr[-3000:]
+        rows = recorded()
+        assert [r[:3] for r in rows[3:]] == [("tables/learned", "mcts", 1),
+                                             *[("tables/agents", "mcts", n) for n in range(1, 6)]]
+        assert all(r[3] <= 13 for r in rows)
+    report = json.loads(subprocess.run([*base, "--score-only"], capture_output=True, text=True).stdout)
+    ablation = report["ablation"]
+    assert ablation["rooms"] == [TEST_ROOM] and report["turns"] is None
+    assert set(ablation["rows"]) == set(PAPER_ABLATION) - {"extension"}
+    assert all(r["questions"] == 1 and r["accuracy"] in (0.0, 100.0) for r in ablation["rows"].values())
+    assert ablation["rows"]["gt_graph"]["accuracy"] == 100.0        # the pointer's programs on the ground truth
+    assert ablation["rows"]["full_scan"]["path_vs_full_scan"] == 1.0
+    assert list(report["agents"]["settings"]) == ["1", "2", "3", "4", "5"]
+    md = (out / "tables.md").read_text()
+    assert "| full system (MCTS, learned perception) | 1 |" in md and "| 41.3 |" in md and "| 2.32 |" in md
+    assert (out / "tables.csv").read_text().splitlines()[0].startswith("table,method,questions,existence")
+    for png in ("ablation.png", "agents_turns.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = subprocess.run([*base, "--parts", "gt,nothing"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--parts" in bad.stderr and "Traceback" not in bad.stderr

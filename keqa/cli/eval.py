@@ -293,6 +293,71 @@ def agents(
             f"{name}: agents in one room, one memory ({report['rooms']} rooms)")
 
 
+@app.command()
+def paper(
+    name: str = typer.Option("paper", "--name", help="The evaluation's name: its four parts are recorded under "
+                             "NAME/gt, NAME/learned, NAME/agents and NAME/turns; a second run goes on or re-scores."),
+    rooms: str = typer.Option("100", "--rooms", help="Test rooms (stratified by room type), or all."),
+    parts: str = typer.Option("gt,learned,agents,turns", "--parts", help="What to run: gt and learned (full scan and "
+                              "MCTS with each perception), agents (1-5), turns (10 in turn)."),
+    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Processes side by side for the gt and "
+                                "learned parts (agents and turns run one room at a time)."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of an episode."),
+    seed: int = typer.Option(0, "--seed", help="The planners' and the bootstrap's seed."),
+    limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now (the next run "
+                              "goes on from there)."),
+    score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
+    out: Path = typer.Option(None, "--out", help="A folder to write tables.md, tables.csv, ablation.png and "
+                             "agents_turns.png to."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """The paper's tables, ours beside the paper's: the ablation, the Extension subset, several agents and
+    questions in turn, each figure with its 95% interval; recorded as they run, resumable."""
+    from tqdm import tqdm
+
+    from keqa.db import migrate
+    from keqa.errors import BadInput
+    from keqa.eval import paper as evaluation
+
+    n_rooms = evaluation.parse_rooms(rooms)
+    chosen = tuple(evaluation.parse_parts(parts))
+    if out is not None and out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out} is a file, not a folder")
+    migrate.migrate()
+    with connect() as conn:
+        if not score_only:
+            bar = None if as_json else tqdm(total=evaluation.expected(conn, n_rooms, chosen),
+                                            initial=evaluation.recorded(conn, name, chosen), desc="episodes",
+                                            unit=" episodes")
+
+            def progress(line: str) -> None:
+                bar.write(line)
+                bar.update(1)
+
+            try:
+                evaluation.run(conn, name, n_rooms, chosen, workers, max_steps, seed, limit,
+                               None if bar is None else progress)
+            finally:
+                if bar is not None:
+                    bar.close()
+        report = evaluation.score(conn, name, seed)
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "tables.md").write_text(evaluation.markdown(report))
+            (out / "tables.csv").write_text(evaluation.csv_text(report))
+        except OSError as err:
+            raise BadInput(f"cannot write to {out}: {err.strerror}") from None
+        evaluation.plots(report, out)
+    if as_json:
+        print(json.dumps(report, indent=2))
+        return
+    print(f"{name}: the paper's tables, ours beside the paper's\n")
+    print(evaluation.markdown(report), end="")
+    if out is not None:
+        console.print(f"\nwritten to {out}: tables.md, tables.csv and the plots", highlight=False)
+
+
 def _report(report: dict, table: str, markdown: Path | None, as_json: bool, title: str) -> None:
     """An evaluation's score: its Markdown table to ``markdown`` if given, then JSON or the title and table."""
     from keqa.errors import BadInput

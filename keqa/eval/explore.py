@@ -3,8 +3,9 @@
 Rooms: test rooms with questions, taken in an order stratified by room type (variant 0 of FloorPlans
 26, 226, 326, 426, 27, ..., then variant 1, ...: every 4 rooms take each room type once), the first
 ``rooms``. Questions: the first question of each room in each subset asked (the paper's population),
-with the dataset's programs; the full scan, which does not depend on the question, is
-one finished scan of the room (reused: its path is recomputed from its steps, its wall time not measured), (the model writes the same ones: keqa eval synth), gt perception by default.
+with the dataset's programs (the model writes the same ones: keqa eval synth), gt perception by
+default. The full scan, which does not depend on the question, is one finished scan of the room
+with the same perception (reused: its path is recomputed from its steps, its wall time not measured).
 
 Each policy explores each (room, question) into a new memory run and answers on it; the episode is a
 row of keqa.episodes under the evaluation's name as soon as it finishes. An episode already recorded

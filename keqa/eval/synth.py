@@ -83,18 +83,9 @@ def evaluate(conn, subset: str, split: str = "test", progress: bool = True) -> d
         if kind == "pointer":
             right["without_kg"] = no_kg
 
-    # Priori: the train split's most frequent answer of each type
-    prior = {}
-    for qtype, answers in _train_answers(conn, subset).items():
-        prior[qtype] = json.loads(answers.most_common(1)[0][0])
+    prior = priori_answers(conn, subset)
     right["priori"] = [same(prior.get(e.qtype), e.answer) for e in examples]
-
-    # Blindfold: the answer's words from the question's
-    blind = Synthesizer.load("blindfold").checkpoint
-    said = []
-    for i in range(0, len(examples), 256):
-        words, lengths = batch_words(blind.vocab, questions[i:i + 256])
-        said += [" ".join(blind.target_vocab.words[t] for t in ids) for ids in blind.model.decode(words, lengths)]
+    said = blindfold_says(questions)
     right["blindfold"] = [s == e.answer_text.lower() for s, e in zip(said, examples)]
 
     def by_type(values: list[bool], only_first: bool) -> dict[str, float]:
@@ -112,6 +103,21 @@ def evaluate(conn, subset: str, split: str = "test", progress: bool = True) -> d
             "execution": {m: by_type(v, only_first) for m, v in runs.items()},
         }
     return report
+
+
+def priori_answers(conn, subset: str) -> dict[str, object]:
+    """Priori's answer of each question type: the train split's most frequent one."""
+    return {qtype: json.loads(answers.most_common(1)[0][0]) for qtype, answers in _train_answers(conn, subset).items()}
+
+
+def blindfold_says(questions: list[str]) -> list[str]:
+    """Blindfold's answer of each question: the answer's words from the question's, nothing seen."""
+    blind = Synthesizer.load("blindfold").checkpoint
+    said = []
+    for i in range(0, len(questions), 256):
+        words, lengths = batch_words(blind.vocab, questions[i:i + 256])
+        said += [" ".join(blind.target_vocab.words[t] for t in ids) for ids in blind.model.decode(words, lengths)]
+    return said
 
 
 def _train_answers(conn, subset: str) -> dict[str, Counter]:
