@@ -385,6 +385,9 @@ def test_eval_paper_runs_its_parts_resumes_and_writes_the_tables_beside_the_pape
     assert all(r["questions"] == 1 and r["accuracy"] in (0.0, 100.0) for r in ablation["rows"].values())
     assert ablation["rows"]["gt_graph"]["accuracy"] == 100.0        # the pointer's programs on the ground truth
     assert ablation["rows"]["full_scan"]["path_vs_full_scan"] == 1.0
+    for key in ("full_system", "full_scan_gt", "full_scan", "planner_gt"):    # the oracle sees something here
+        r = ablation["rows"][key]
+        assert r["episodes"] == 1 and 0.0 <= r["spl"] <= r["accuracy"] / 100
     assert list(report["agents"]["settings"]) == ["1", "2", "3", "4", "5"]
     md = (out / "tables.md").read_text()
     assert "| full system (MCTS, learned perception) | 1 |" in md and "| 41.3 |" in md and "| 2.32 |" in md
@@ -393,3 +396,30 @@ def test_eval_paper_runs_its_parts_resumes_and_writes_the_tables_beside_the_pape
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = subprocess.run([*base, "--parts", "gt,nothing"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--parts" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_spl_oracle_sees_what_makes_the_answer_and_walks_a_greedy_tour(url):
+    """The SPL's oracle (keqa.eval.spl): a leaf must see its objects; objects_related its own objects
+    and its anchors, not every object objects_all() names; objects_or both sides. Its tour walks to
+    within VIEW_M of each footprint on the reachable grid."""
+    from keqa.agent import GRID, Grid
+    from keqa.eval.spl import VIEW_M, must_see, oracle_path, spl
+    from keqa.synth import executor
+
+    with psycopg.connect(url) as conn:
+        def value(expr):
+            return set(executor.run_answer(conn, f"SELECT {expr}", TEST_ROOM))
+
+        cloths = value("keqa.objects_named('cloths')")
+        assert len(cloths) == 2 and must_see(conn, "SELECT cardinality(keqa.objects_named('cloths'))", TEST_ROOM) == cloths
+        near = "keqa.objects_related(keqa.objects_all(), 'near', keqa.objects_named('toilet'))"
+        toilets = value("keqa.objects_named('toilet')")
+        seen = must_see(conn, f"SELECT cardinality({near}) > 0", TEST_ROOM)
+        assert toilets and seen == value(near) | toilets and seen < value("keqa.objects_all()")
+        either = f"SELECT cardinality(keqa.objects_or({near}, keqa.objects_named('cloths')))"
+        assert must_see(conn, either, TEST_ROOM) == seen | cloths
+    corridor = Grid([{"x": GRID * i, "y": 0.9, "z": 0.0} for i in range(20)])
+    box = np.array([[4.0, -0.1, 4.2, 0.1]])            # a footprint 4 m along the corridor
+    assert oracle_path(corridor, 0, box) == 4.0 - VIEW_M
+    assert oracle_path(corridor, 0, np.vstack([box, [[0.0, -0.1, 0.1, 0.1]]])) == 4.0 - VIEW_M
+    assert spl([True, False, True], [2.0, 1.0, 1.0], [1.0, 1.0, 2.0])["spl"] == (0.5 + 0 + 1) / 3

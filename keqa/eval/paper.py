@@ -33,6 +33,7 @@ from keqa.dataset.trees import QUESTION_TYPES
 from keqa.errors import BadInput, KeqaError
 from keqa.eval import agents as agents_eval
 from keqa.eval import explore as explore_eval
+from keqa.eval import spl as spl_
 from keqa.eval import turns as turns_eval
 from keqa.eval.explore import _number, path_ratio, wilson
 
@@ -253,15 +254,25 @@ def _ablation(conn, name: str, seed: int) -> dict:
     questions = _first_questions(conn, rooms, "keqa")
     prior = priori_answers(conn, "keqa")
     said = blindfold_says([questions[r][0] for r in rooms])
+    asked = defaultdict(set)
+    for where in {v[1] for v in ROWS.values() if v[1] is not None}:
+        for room, e in episodes.get(where, {}).items():
+            asked[room].add(e[4])
+    oracle = spl_.shortest(conn, {room: sorted(v) for room, v in asked.items()})
 
     def explored(where) -> dict:
         """A row that explores: on the K-EQA rooms, or (Extension) on every room it recorded; its path
-        against the full scan's with the same perception where that was recorded on the same rooms."""
+        against the full scan's with the same perception where that was recorded on the same rooms,
+        and its SPL (keqa.eval.spl) on the episodes with an oracle's path."""
         e, ref = episodes[where], episodes.get((where[0], "full", where[2]), {})
         on = rooms if where[2] == "keqa" else sorted(e)
         walked = all(r in ref for r in on)
-        return _row([(e[r][0], e[r][1]) for r in on], [e[r][2] for r in on],
-                    [ref[r][2] for r in on] if walked else None, seed)
+        row = _row([(e[r][0], e[r][1]) for r in on], [e[r][2] for r in on],
+                   [ref[r][2] for r in on] if walked else None, seed)
+        best = {r: oracle[(r, e[r][4])] if oracle[(r, e[r][4])] is not None else ref.get(r, (0, 0, None))[2]
+                for r in on}
+        scored = [r for r in on if best[r] is not None]
+        return row | spl_.spl([e[r][1] for r in scored], [e[r][2] for r in scored], [best[r] for r in scored], seed)
 
     rows = out["rows"]
     rows["priori"] = _row([(questions[r][1], same(prior.get(questions[r][1]), questions[r][2])) for r in rooms])
@@ -294,7 +305,7 @@ def score(conn, name: str, seed: int = 0) -> dict:
 # ---- tables and plots ---------------------------------------------------------------------------
 
 ABLATION_COLUMNS = ("method", "questions", *QUESTION_TYPES, "all", "all 95% CI", "paper all", "path m",
-                    "path / full scan (95% CI)", "paper path", "paper path / full scan")
+                    "path / full scan (95% CI)", "paper path", "paper path / full scan", "SPL (95% CI)")
 AGENTS_COLUMNS = ("agents", "rooms", "accuracy", "95% CI", "paper accuracy", "longest path m", "paper longest path",
                   "speed-up (95% CI)", "paper speed-up")
 TURNS_COLUMNS = ("questions in turn", "rooms", "accuracy", "95% CI", "paper accuracy", "path per question m",
@@ -325,7 +336,8 @@ def tables(report: dict) -> dict[str, tuple[tuple[str, ...], list[list[str]]]]:
                      *[f"{_number(r['by_type'].get(t))} ({p})" for t, p in zip(QUESTION_TYPES, types)],
                      _number(r["accuracy"]), _ci(*r["accuracy_ci"]), _number(paper_all), _number(r["path_m"], 2),
                      "–" if ratio is None else f"{ratio:.2f} ({_ci(*r['path_vs_full_scan_ci'], 2)})",
-                     _number(paper_path), _number(paper_ratio, 2)])
+                     _number(paper_path), _number(paper_ratio, 2),
+                     "–" if r.get("spl") is None else f"{r['spl']:.2f} ({_ci(*r['spl_ci'], 2)})"])
     out["ablation"] = (ABLATION_COLUMNS, rows)
     for key, columns, paper, path_key in (("agents", AGENTS_COLUMNS, PAPER_AGENTS, "longest_path_m"),
                                           ("turns", TURNS_COLUMNS, PAPER_TURNS, "path_per_question_m")):
