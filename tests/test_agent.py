@@ -423,3 +423,29 @@ def test_spl_oracle_sees_what_makes_the_answer_and_walks_a_greedy_tour(url):
     assert oracle_path(corridor, 0, box) == 4.0 - VIEW_M
     assert oracle_path(corridor, 0, np.vstack([box, [[0.0, -0.1, 0.1, 0.1]]])) == 4.0 - VIEW_M
     assert spl([True, False, True], [2.0, 1.0, 1.0], [1.0, 1.0, 2.0])["spl"] == (0.5 + 0 + 1) / 3
+
+
+def test_eval_agents_workers_take_a_room_each_and_run_none_twice(url):
+    """Two worker processes on two rooms' agent counts: each (room, agents) episode recorded once, and
+    a second run records nothing."""
+    from keqa.dataset import generate as gen
+
+    load_rooms(url, [429], 1)
+    gen.generate("keqa", [TEST_ROOM, SECOND_TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "agents", "--name", "side", "--rooms", "2", "--agents", "1,2", "--max-steps", "13",
+            "--workers", "2", "--json"]
+
+    def recorded():
+        with psycopg.connect(url) as conn:
+            return conn.execute("SELECT room_id, agents FROM keqa.episodes WHERE evaluation = 'side' "
+                                "ORDER BY room_id, agents").fetchall()
+
+    try:
+        for _ in range(2):
+            done = subprocess.run(base, capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr[-3000:]
+            assert recorded() == [(TEST_ROOM, 1), (TEST_ROOM, 2), (SECOND_TEST_ROOM, 1), (SECOND_TEST_ROOM, 2)]
+        assert json.loads(done.stdout)["rooms"] == 2
+    finally:
+        with psycopg.connect(url) as conn:     # the dataset tests count the questions of their own rooms
+            conn.execute("DELETE FROM keqa.dataset_questions WHERE room_id = %s", (SECOND_TEST_ROOM,))

@@ -218,6 +218,8 @@ def turns(
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of each question's episode."),
     seed: int = typer.Option(0, "--seed", help="The planner's seed."),
     limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now."),
+    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Processes side by side, a room each "
+                                "at a time (default 1)."),
     score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
     markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -227,8 +229,6 @@ def turns(
     from keqa.db import migrate
     from keqa.errors import BadInput
     from keqa.eval import turns as evaluation
-    from keqa.eval.explore import episode_line
-
     from keqa.paths import writable_file
 
     if subset not in ("keqa", "extension"):
@@ -236,14 +236,14 @@ def turns(
     if markdown is not None:
         writable_file(markdown, "--markdown")
 
-    def progress(room, turn, total, out):
-        if not as_json:
-            console.print(f"{room} question {turn}/{total}: {episode_line(out)}", highlight=False)
+    def progress(*episode):
+        console.print(evaluation.line(*episode), highlight=False)
 
     migrate.migrate()
     with connect() as conn:
         if not score_only:
-            evaluation.run(conn, name, rooms, turns, subset, policy, perception, max_steps, seed, progress, limit)
+            evaluation.run(conn, name, rooms, turns, subset, policy, perception, max_steps, seed,
+                           None if as_json else progress, limit, workers)
         report = evaluation.score(conn, name)
     _report(report, evaluation.markdown(report), markdown, as_json,
             f"{name}: questions in turn per test room ({report['rooms']} rooms)")
@@ -261,6 +261,8 @@ def agents(
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames of all agents) of an episode."),
     seed: int = typer.Option(0, "--seed", help="The planner's seed."),
     limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now."),
+    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Processes side by side, a room each "
+                                "at a time (default 1)."),
     score_only: bool = typer.Option(False, "--score-only", help="Score the recorded episodes; run nothing."),
     markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -270,7 +272,6 @@ def agents(
     from keqa.db import migrate
     from keqa.errors import BadInput
     from keqa.eval import agents as evaluation
-    from keqa.eval.explore import episode_line
     from keqa.paths import writable_file
 
     counts = evaluation.parse_agents(agents)
@@ -279,15 +280,14 @@ def agents(
     if markdown is not None:
         writable_file(markdown, "--markdown")
 
-    def progress(room, n, out):
-        if not as_json:
-            console.print(f"{room} with {n} agent{'s' if n > 1 else ''}: {episode_line(out)}", highlight=False)
+    def progress(*episode):
+        console.print(evaluation.line(*episode), highlight=False)
 
     migrate.migrate()
     with connect() as conn:
         if not score_only:
-            evaluation.run(conn, name, rooms, tuple(counts), subset, policy, perception, max_steps, seed, progress,
-                           limit)
+            evaluation.run(conn, name, rooms, tuple(counts), subset, policy, perception, max_steps, seed,
+                           None if as_json else progress, limit, workers)
         report = evaluation.score(conn, name)
     _report(report, evaluation.markdown(report), markdown, as_json,
             f"{name}: agents in one room, one memory ({report['rooms']} rooms)")
@@ -300,8 +300,8 @@ def paper(
     rooms: str = typer.Option("100", "--rooms", help="Test rooms (stratified by room type), or all."),
     parts: str = typer.Option("gt,learned,agents,turns", "--parts", help="What to run: gt and learned (full scan and "
                               "MCTS with each perception), agents (1-5), turns (10 in turn)."),
-    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Processes side by side for the gt and "
-                                "learned parts (agents and turns run one room at a time)."),
+    workers: int = typer.Option(None, "--workers", min=1, max=64, help="Processes side by side (episodes of the "
+                                "gt and learned parts; rooms of agents and turns)."),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Step budget (frames) of an episode."),
     seed: int = typer.Option(0, "--seed", help="The planners' and the bootstrap's seed."),
     limit: int = typer.Option(None, "--limit", min=1, help="Run at most this many episodes now (the next run "
@@ -330,7 +330,11 @@ def paper(
                                             initial=evaluation.recorded(conn, name, chosen), desc="episodes",
                                             unit=" episodes")
 
-            def progress(line: str) -> None:
+            def progress(line: str | None) -> None:
+                if line is None:        # a part is done: what worker processes ran counts too
+                    bar.n = evaluation.recorded(conn, name, chosen)
+                    bar.refresh()
+                    return
                 bar.write(line)
                 bar.update(1)
 

@@ -22,7 +22,7 @@ import numpy as np
 from keqa.agent import MAX_AGENTS
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
 from keqa.errors import BadInput
-from keqa.eval.explore import _number, wilson
+from keqa.eval.explore import _number, claimed, episode_line, side_by_side, take_one, wilson
 from keqa.eval.memory import test_rooms
 from keqa.eval.turns import _speed_up, room_questions
 
@@ -49,27 +49,48 @@ def _recorded(conn, name: str, question_id: str, policy: str) -> set[int]:
 
 def run(conn, name: str, rooms: int = 20, agents: tuple[int, ...] = SETTINGS, subset: str = "keqa",
         policy: str = "mcts", perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None,
-        limit: int | None = None) -> int:
-    """Record the episodes not recorded yet (at most ``limit``); how many it ran."""
+        limit: int | None = None, workers: int | None = None) -> int:
+    """Record the episodes not recorded yet (at most ``limit``), ``workers`` processes side by side (each
+    room run by one of them); how many it ran."""
     if policy not in POLICY_NAMES or policy == "full":
         raise BadInput(f"several agents explore with a planner, not {policy!r}", hint="--policy mcts, greedy or frontier")
+    args = (name, rooms, agents, subset, policy, perception, max_steps, seed)
+    if (workers or 1) > 1:
+        return side_by_side(workers, limit, _rooms, (*args, progress is not None))
+    return _rooms(conn, *args, progress, limit)
+
+
+def line(room: str, n: int, out: dict) -> str:
+    return f"{room} with {n} agent{'s' if n > 1 else ''}: {episode_line(out)}"
+
+
+def _rooms(conn, name, rooms, agents, subset, policy, perception, max_steps, seed, progress, limit=None) -> int:
+    """The rooms no other process holds, each claimed while its episodes run. ``progress``: a callback,
+    or True (a worker process: print each episode's line)."""
+    if progress is True:
+        progress = lambda *a: print(line(*a), flush=True)  # noqa: E731
+    elif progress is False:
+        progress = None
     ran = 0
     for room in test_rooms(conn, rooms):
         qs = room_questions(conn, room, subset, 1)
         if not qs:
             continue
         q = qs[0]
-        done = _recorded(conn, name, q[0], policy)
-        for n in agents:
-            if n in done:
+        with claimed(conn, f"{name}/{room}") as mine:
+            if not mine:
                 continue
-            if limit is not None and ran >= limit:
-                return ran
-            out = explore_and_answer(conn, room, q[1], Programs(q[2], q[3]), policy=policy, perception=perception,
-                                     max_steps=max_steps, seed=seed, evaluation=name, question_id=q[0], agents=n)
-            ran += 1
-            if progress is not None:
-                progress(room, n, out)
+            done = _recorded(conn, name, q[0], policy)
+            for n in agents:
+                if n in done:
+                    continue
+                if not take_one(limit, ran):
+                    return ran
+                out = explore_and_answer(conn, room, q[1], Programs(q[2], q[3]), policy=policy, perception=perception,
+                                         max_steps=max_steps, seed=seed, evaluation=name, question_id=q[0], agents=n)
+                ran += 1
+                if progress is not None:
+                    progress(room, n, out)
     return ran
 
 

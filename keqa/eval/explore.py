@@ -23,6 +23,7 @@ import statistics
 import time
 import zlib
 from collections import Counter, defaultdict
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -75,9 +76,9 @@ def path_ratio(paths: list[float], reference: list[float], seed: int = 0) -> dic
 EPISODE_LOCKS = 1801810274
 
 
-def _lock_key(name: str, q: tuple, policy: str) -> int:
-    what = f"{name}/{q[0]}/full" if policy == "full" else f"{name}/{q[2]}/{policy}"
-    return zlib.crc32(what.encode()) - (1 << 31)      # a signed 32-bit key
+def _lock_of(name: str, q: tuple, policy: str) -> str:
+    """What an episode's lock is named by (``claimed`` hashes it)."""
+    return f"{name}/{q[0]}/full" if policy == "full" else f"{name}/{q[2]}/{policy}"
 
 
 BACKENDS = ("local", "ray")
@@ -118,14 +119,7 @@ def run(conn, name: str, policies: list[str], rooms: int = 20, subsets: tuple[st
         return _run_ray(ray, conn, name, todo, perception, max_steps, seed, progress, limit, workers, address)
     if (workers or 1) <= 1:
         return _work(conn, name, todo, perception, max_steps, seed, progress, limit)
-    import multiprocessing
-
-    context = multiprocessing.get_context("spawn")
-    left = context.Value("i", -1 if limit is None else limit)      # episodes the workers may still run (-1: any)
-    with context.Pool(workers, initializer=_share, initargs=(left,)) as pool:
-        counts = pool.starmap(_worker, [(database_url(), name, todo, perception, max_steps, seed,
-                                         progress is not None)] * workers)
-    return sum(counts)
+    return side_by_side(workers, limit, _work_printing, (name, todo, perception, max_steps, seed, progress is not None))
 
 
 _left = None
@@ -136,14 +130,45 @@ def _share(left) -> None:
     _left = left
 
 
-def _worker(url, name, todo, perception, max_steps, seed, verbose) -> int:
-    """One worker process: its own connection, the episodes no other worker holds."""
+def side_by_side(workers: int, limit: int | None, target, args: tuple) -> int:
+    """``workers`` processes, each running ``target(conn, *args)`` on a connection of its own to this
+    database, sharing one count of the episodes they may still run (``limit``; ``take_one`` draws
+    from it); the episodes they ran. ``target`` claims what it runs, so none is run twice."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    left = context.Value("i", -1 if limit is None else limit)      # episodes the workers may still run (-1: any)
+    with context.Pool(workers, initializer=_share, initargs=(left,)) as pool:
+        return sum(pool.starmap(_in_worker, [(database_url(), target, args)] * workers))
+
+
+def _in_worker(url, target, args) -> int:
+    with _connect_to(url) as conn:
+        return target(conn, *args)
+
+
+def _work_printing(conn, name, todo, perception, max_steps, seed, verbose) -> int:
+    """A worker's share of the episodes, each said in a line where ``verbose``."""
     progress = None
     if verbose:
         def progress(done, total, q, p, out):
             print(f"[{done}/{total}] {q[0]} {q[1]} {p}: {episode_line(out)}", flush=True)
-    with _connect_to(url) as conn:
-        return _work(conn, name, todo, perception, max_steps, seed, progress, None)
+    return _work(conn, name, todo, perception, max_steps, seed, progress, None)
+
+
+@contextmanager
+def claimed(conn, what: str):
+    """Whether this session holds the lock of ``what`` (a room of an evaluation, say) for the block:
+    False where another session holds it (it runs that now)."""
+    key = zlib.crc32(what.encode()) - (1 << 31)
+    mine = conn.execute("SELECT pg_try_advisory_lock(%s, %s)", (EPISODE_LOCKS, key)).fetchone()[0]
+    conn.commit()
+    try:
+        yield mine
+    finally:
+        if mine:
+            conn.execute("SELECT pg_advisory_unlock(%s, %s)", (EPISODE_LOCKS, key))
+            conn.commit()
 
 
 def _connect_to(url: str):
@@ -164,7 +189,7 @@ def episode_line(out: dict) -> str:
             f"{out['wall_s']:.1f} s)")
 
 
-def _take_one(limit: int | None, ran: int) -> bool:
+def take_one(limit: int | None, ran: int) -> bool:
     """Whether one more episode may run (``limit`` for this process, or the workers' shared count)."""
     if _left is None:
         return limit is None or ran < limit
@@ -194,12 +219,9 @@ def _try(conn, name, q, p, perception, max_steps, seed, may_run) -> dict | str:
     """Run one episode where this session holds its lock, finds it not recorded, and ``may_run()``
     says one more may run: its outcome (the episode's row), or HELD, RECORDED or STOP. The one claim
     of an episode, for local processes and Ray tasks alike."""
-    key = _lock_key(name, q, p)
-    if not conn.execute("SELECT pg_try_advisory_lock(%s, %s)", (EPISODE_LOCKS, key)).fetchone()[0]:
-        conn.commit()
-        return HELD
-    try:
-        conn.commit()
+    with claimed(conn, _lock_of(name, q, p)) as mine:
+        if not mine:
+            return HELD
         if conn.execute("SELECT 1 FROM keqa.episodes WHERE evaluation = %s AND question_id = %s "
                         "AND policy = %s", (name, q[2], p)).fetchone() is not None:
             conn.commit()
@@ -210,9 +232,6 @@ def _try(conn, name, q, p, perception, max_steps, seed, may_run) -> dict | str:
         return explore_and_answer(conn, q[0], q[3], Programs(q[4], q[5]), policy=p, perception=perception,
                                   max_steps=max_steps, seed=seed, evaluation=name, question_id=q[2],
                                   reuse_scan=True)
-    finally:
-        conn.execute("SELECT pg_advisory_unlock(%s, %s)", (EPISODE_LOCKS, key))
-        conn.commit()
 
 
 def _work(conn, name, todo, perception, max_steps, seed, progress, limit) -> int:
@@ -223,7 +242,7 @@ def _work(conn, name, todo, perception, max_steps, seed, progress, limit) -> int
             return ran
         took = False
         for n, q, p in pending:
-            out = _try(conn, name, q, p, perception, max_steps, seed, lambda: _take_one(limit, ran))
+            out = _try(conn, name, q, p, perception, max_steps, seed, lambda: take_one(limit, ran))
             if out == STOP:
                 return ran
             if isinstance(out, dict):
@@ -263,7 +282,7 @@ def _run_ray(ray, conn, name, todo, perception, max_steps, seed, progress, limit
             for n, q, p in list(queue):
                 if len(flying) >= slots or (limit is not None and ran + len(flying) >= limit):
                     break
-                key = _lock_key(name, q, p)
+                key = _lock_of(name, q, p)
                 if key in holding or retry.get(n, 0.0) > now:
                     continue
                 queue.remove((n, q, p))

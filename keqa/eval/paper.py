@@ -99,7 +99,8 @@ def parse_rooms(text: str) -> int | None:
 def run(conn, name: str, rooms: int | None = 100, parts: tuple[str, ...] = PARTS, workers: int | None = None,
         max_steps: int | None = None, seed: int = 0, limit: int | None = None, progress=None) -> int:
     """Record what the tables need and is not recorded yet (at most ``limit`` episodes); how many ran.
-    ``progress(line)`` hears of each episode."""
+    ``progress(line)`` hears of each episode run in this process, and ``progress(None)`` after each part
+    (worker processes print their own lines: count again)."""
     n_rooms = rooms if rooms is not None else 10 ** 9
     ran = 0
 
@@ -119,14 +120,13 @@ def run(conn, name: str, rooms: int | None = 100, parts: tuple[str, ...] = PARTS
         elif part == "agents":
             ran += agents_eval.run(
                 conn, evaluation, n_rooms, agents_eval.SETTINGS, "keqa", "mcts", "gt", max_steps, seed,
-                progress and (lambda room, n, out: progress(f"agents {room} {n}: {explore_eval.episode_line(out)}")),
-                left())
+                progress and (lambda *episode: progress(f"agents: {agents_eval.line(*episode)}")), left(), workers)
         else:
             ran += turns_eval.run(
                 conn, evaluation, n_rooms, TURNS, "keqa", "mcts", "gt", max_steps, seed,
-                progress and (lambda room, t, total, out:
-                              progress(f"turns {room} {t}/{total}: {explore_eval.episode_line(out)}")),
-                left())
+                progress and (lambda *episode: progress(f"turns: {turns_eval.line(*episode)}")), left(), workers)
+        if progress is not None:
+            progress(None)
     return ran
 
 

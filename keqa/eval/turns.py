@@ -23,7 +23,7 @@ import numpy as np
 
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
 from keqa.errors import BadInput
-from keqa.eval.explore import path_ratio, wilson
+from keqa.eval.explore import claimed, episode_line, path_ratio, side_by_side, take_one, wilson
 from keqa.eval.memory import test_rooms
 
 SETTINGS = (1, 2, 3, 4, 5, 10)
@@ -47,32 +47,53 @@ def _recorded(conn, name: str, room: str) -> list[tuple]:
 
 def run(conn, name: str, rooms: int = 20, turns: int = 10, subset: str = "keqa", policy: str = "mcts",
         perception: str = "gt", max_steps: int | None = None, seed: int = 0, progress=None,
-        limit: int | None = None) -> int:
-    """Record the turns not recorded yet (at most ``limit`` episodes); how many it ran."""
+        limit: int | None = None, workers: int | None = None) -> int:
+    """Record the turns not recorded yet (at most ``limit`` episodes), ``workers`` processes side by side
+    (each room's turns run by one of them); how many it ran."""
     if policy not in POLICY_NAMES or policy == "full":
         raise BadInput(f"questions in turn need an exploring policy, not {policy!r}",
                        hint="--policy mcts, greedy or frontier")
     if turns < 1:
         raise BadInput("--turns is at least 1")
+    args = (name, rooms, turns, subset, policy, perception, max_steps, seed)
+    if (workers or 1) > 1:
+        return side_by_side(workers, limit, _rooms, (*args, progress is not None))
+    return _rooms(conn, *args, progress, limit)
+
+
+def line(room: str, turn: int, total: int, out: dict) -> str:
+    return f"{room} question {turn}/{total}: {episode_line(out)}"
+
+
+def _rooms(conn, name, rooms, turns, subset, policy, perception, max_steps, seed, progress, limit=None) -> int:
+    """The rooms no other process holds, each claimed while its turns run. ``progress``: a callback, or
+    True (a worker process: print each episode's line)."""
+    if progress is True:
+        progress = lambda *a: print(line(*a), flush=True)  # noqa: E731
+    elif progress is False:
+        progress = None
     ran = 0
     for room in test_rooms(conn, rooms):
-        qs = room_questions(conn, room, subset, turns)
-        done = _recorded(conn, name, room)
-        if [d[0] for d in done] != [q[0] for q in qs[:len(done)]]:
-            raise BadInput(f"evaluation {name!r} holds other questions for {room} than its first {turns}",
-                           hint="give the evaluation another --name")
-        run_id = done[-1][1] if done else None
-        for t in range(len(done), len(qs)):
-            if limit is not None and ran >= limit:
-                return ran
-            q = qs[t]
-            out = explore_and_answer(conn, room, q[1], Programs(q[2], q[3]), policy=policy, perception=perception,
-                                     max_steps=max_steps, seed=seed, evaluation=name, question_id=q[0],
-                                     extend=run_id)
-            run_id = out["run"]
-            ran += 1
-            if progress is not None:
-                progress(room, t + 1, len(qs), out)
+        with claimed(conn, f"{name}/{room}") as mine:
+            if not mine:
+                continue
+            qs = room_questions(conn, room, subset, turns)
+            done = _recorded(conn, name, room)
+            if [d[0] for d in done] != [q[0] for q in qs[:len(done)]]:
+                raise BadInput(f"evaluation {name!r} holds other questions for {room} than its first {turns}",
+                               hint="give the evaluation another --name")
+            run_id = done[-1][1] if done else None
+            for t in range(len(done), len(qs)):
+                if not take_one(limit, ran):
+                    return ran
+                q = qs[t]
+                out = explore_and_answer(conn, room, q[1], Programs(q[2], q[3]), policy=policy,
+                                         perception=perception, max_steps=max_steps, seed=seed, evaluation=name,
+                                         question_id=q[0], extend=run_id)
+                run_id = out["run"]
+                ran += 1
+                if progress is not None:
+                    progress(room, t + 1, len(qs), out)
     return ran
 
 
