@@ -449,3 +449,36 @@ def test_eval_agents_workers_take_a_room_each_and_run_none_twice(url):
     finally:
         with psycopg.connect(url) as conn:     # the dataset tests count the questions of their own rooms
             conn.execute("DELETE FROM keqa.dataset_questions WHERE room_id = %s", (SECOND_TEST_ROOM,))
+
+
+def test_eval_paper_killed_mid_episode_resumes_and_runs_no_episode_twice(url):
+    """Issue 12: an evaluation killed (SIGKILL) while an episode runs goes on where it stopped: the
+    episodes recorded before the kill stay, the one it was running is run again from its start, and
+    every episode is recorded once."""
+    import signal
+    import time
+
+    from keqa.dataset import generate as gen
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    base = [*KEQA, "eval", "paper", "--name", "killed", "--rooms", "1", "--parts", "gt", "--max-steps", "13", "--json"]
+
+    def recorded():
+        with psycopg.connect(url) as conn:
+            return conn.execute("SELECT policy FROM keqa.episodes WHERE evaluation = 'killed/gt' "
+                                "ORDER BY episode_id").fetchall()
+
+    proc = subprocess.Popen(base, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not recorded() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert recorded() == [("full",)], "the first episode was not recorded before the deadline"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert recorded() == [("full",)]           # killed while it ran the second
+    done = subprocess.run(base, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert recorded() == [("full",), ("mcts",)]
+    assert json.loads(done.stdout)["ablation"]["rooms"] == [TEST_ROOM]
