@@ -280,7 +280,7 @@ def test_spread_starts_are_farthest_apart_on_the_grid():
     assert spread_starts(grid, 0, 3) == [0, 8, 4]
 
 
-def test_ask_explore_with_two_agents_answers_and_records_each_path(url):
+def test_ask_explore_with_two_agents_answers_and_records_each_path(url, tmp_path):
     import json
     import subprocess
 
@@ -297,6 +297,28 @@ def test_ask_explore_with_two_agents_answers_and_records_each_path(url):
         row = conn.execute("SELECT agents, agent_paths_m, path_m, moves, agent_moves FROM keqa.episodes "
                            "WHERE episode_id = %s", (out["episode"],)).fetchone()
     assert row[0] == 2 and row[1] == out["agent_paths_m"] and row[2] == max(row[1]) and row[3] == max(row[4])
+    # the episode's picture draws each agent's own walk: the walks it draws are the moves recorded
+    from keqa.agent import Grid
+    from keqa.env import make_controller
+    from keqa.memory import store
+    from keqa.planner.topdown import planned_by_agent, walks
+
+    with psycopg.connect(url) as conn:
+        run = store.get_run(conn, out["run"])
+        plans = planned_by_agent(conn, run)
+    controller = make_controller(scene=ROOM)
+    try:
+        reach = controller.step(action="GetReachablePositions")
+        grid, start = Grid(reach.metadata["actionReturn"]), reach.metadata["agent"]["position"]
+    finally:
+        controller.stop()
+    drawn = walks(grid, grid.nearest(start["x"], start["z"]), plans, 2)
+    assert sorted(drawn) == [0, 1] and [len(nodes) - 1 for nodes, _ in drawn.values()] == row[4]
+    png = tmp_path / "two.png"
+    shown = subprocess.run([*KEQA, "memory", "episode", str(out["episode"]), "--png", str(png)], capture_output=True,
+                           text=True)
+    assert shown.returncode == 0, shown.stderr
+    assert png.read_bytes()[:4] == b"\x89PNG"
     bad = subprocess.run([*KEQA, "ask", question, "--scene", ROOM, "--explore", "--agents", "2", "--policy", "full"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) <= 2

@@ -14,6 +14,7 @@ SEEN = (205, 225, 245)        # cells memory observed
 RELEVANT = (255, 200, 60)     # relevant cells still unobserved at the end
 RELEVANT_SEEN = (250, 235, 170)
 PATH = (220, 0, 0)
+AGENT_PATHS = (PATH, (0, 90, 220), (150, 40, 170), (200, 120, 0), (0, 150, 150))   # agent 0, 1, ...
 REACHABLE = (170, 170, 170)
 LABEL_AREA = 0.12           # square metres: objects with a smaller footprint go unlabelled
 
@@ -56,7 +57,9 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
         """SELECT category, cube_ll_coord(box, 1), cube_ll_coord(box, 3), cube_ur_coord(box, 1), cube_ur_coord(box, 3)
              FROM keqa.perceived_objects p JOIN keqa.object_categories c USING (category)
             WHERE room_id = %s AND run_id = %s AND NOT c.structural ORDER BY object_id""", (room, run_id)).fetchall()
-    plan = [s for _, s in agent._planned(conn, run)]
+    plans = planned_by_agent(conn, run)
+    agent_paths = conn.execute("SELECT agent_paths_m FROM keqa.episodes WHERE episode_id = %s",
+                               (episode_id,)).fetchone()[0] or [path_m]
     conn.commit()
 
     lo, hi = bounds.lo[[0, 2]], bounds.hi[[0, 2]]
@@ -100,22 +103,18 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
             continue
         u, v = to_px((x0 + x1) / 2, (z0 + z1) / 2)
         draw.text((u - 3 * len(category), v - 5), category, fill=(0, 0, 0))
-    # the path as walked: grid moves between the steps' positions, in order
-    here = grid.nearest(start["x"], start["z"])
-    line, stops = [to_px(*grid.xz[here])], []
-    for step in plan[:]:
-        if isinstance(step, agent.Close):
-            continue
-        there = grid.node(step.x, step.z)
-        line += [to_px(*grid.xz[n]) for n in grid.path(here, there)]
-        here = there
-        stops.append((to_px(*grid.xz[there]), isinstance(step, agent.Open)))
-    if len(line) > 1:
-        draw.line(line, fill=PATH, width=2)
-    for (u, v), opened in dict.fromkeys(stops):
-        draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(0, 120, 0) if opened else PATH)
-    u, v = line[0]
-    draw.rectangle([u - 4, v - 4, u + 4, v + 4], outline=PATH, width=2)
+    # each agent's path as walked: grid moves between its steps' positions, in order
+    for a, (nodes, stops) in walks(grid, grid.nearest(start["x"], start["z"]), plans,
+                                   run.settings.get("agents", 1)).items():
+        colour = AGENT_PATHS[a % len(AGENT_PATHS)]
+        line = [to_px(*grid.xz[n]) for n in nodes]
+        if len(line) > 1:
+            draw.line(line, fill=colour, width=2)
+        for node, opened in dict.fromkeys(stops):
+            u, v = to_px(*grid.xz[node])
+            draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(0, 120, 0) if opened else colour)
+        u, v = line[0]
+        draw.rectangle([u - 4, v - 4, u + 4, v + 4], outline=colour, width=2)
     # legend, below the map
     import textwrap
 
@@ -128,9 +127,16 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
     for n, text in enumerate(lines):
         draw.text((4, y + 14 * n), text, fill=(0, 0, 0))
     y += 14 * (len(lines) - 2)
+    walkers = [(PATH, "path walked, views")] if len(agent_paths) == 1 else [
+        (AGENT_PATHS[a % len(AGENT_PATHS)], f"agent {a}: {m:.2f} m, views") for a, m in enumerate(agent_paths)]
     items = [(SEEN, "cells memory observed"), (RELEVANT, "relevant, mostly unobserved"),
-             (RELEVANT_SEEN, "relevant, mostly observed"), (REACHABLE, "reachable grid"), (PATH, "path walked, views"),
+             (RELEVANT_SEEN, "relevant, mostly observed"), (REACHABLE, "reachable grid"), *walkers,
              ((0, 120, 0), "opened there"), ((0, 0, 0), "perceived boxes, labels")]
+    rows = (len(items) + 1) // 2
+    if rows > 4:           # more agents than the legend's four rows hold
+        canvas = Image.new("RGB", (img.size[0], img.size[1] + 16 * (rows - 4)), (255, 255, 255))
+        canvas.paste(img, (0, 0))
+        img, draw = canvas, ImageDraw.Draw(canvas)
     for n, (colour, text) in enumerate(items):
         x0, y0 = 4 + (n % 2) * (size[0] // 2), y + 32 + (n // 2) * 16
         draw.rectangle([x0, y0, x0 + 10, y0 + 10], fill=colour, outline=(0, 0, 0))
@@ -140,3 +146,36 @@ def draw_episode(conn, episode_id: int, file: Path) -> tuple[int, int]:
         raise BadInput(f"{file} is no .png file")
     img.save(file)
     return img.size
+
+
+def planned_by_agent(conn, run) -> dict[int, list]:
+    """{agent: its planned steps in order} of a memory run."""
+    from keqa.agent import step_of
+
+    out: dict[int, list] = {}
+    for a, step in conn.execute("SELECT agent, step FROM keqa.memory_plans WHERE room_id = %s AND run_id = %s "
+                                "ORDER BY agent, seq", (run.room_id, run.run_id)):
+        out.setdefault(a, []).append(step_of(step))
+    return out
+
+
+def walks(grid, first: int, plans: dict[int, list], agents: int = 1) -> dict[int, tuple[list[int], list]]:
+    """{agent: (the grid nodes it walked, [(node, opened) where it took a step])}: each agent from its
+    start (the first agent at ``first``, the others where keqa.agent.spread_starts put them) through
+    its steps' positions along shortest grid paths."""
+    from keqa import agent
+
+    starts = agent.spread_starts(grid, first, agents) if agents > 1 else [first]
+    out = {}
+    for a, steps in sorted(plans.items()):
+        here = starts[a]
+        nodes, stops = [here], []
+        for step in steps:
+            if isinstance(step, agent.Close):
+                continue
+            there = grid.node(step.x, step.z)
+            nodes += grid.path(here, there)
+            here = there
+            stops.append((there, isinstance(step, agent.Open)))
+        out[a] = (nodes, stops)
+    return out
