@@ -425,8 +425,9 @@ def plots(report: dict, folder: Path) -> list[Path]:
             up, acc = axes[0][column], axes[1][column]
             speed = np.array([v["speed_up"] or np.nan for v in s])
             up.errorbar(n, speed, yerr=_error(speed, [v["speed_up_ci"] for v in s]),
-                        marker="o", capsize=3, label="keqa (95% bootstrap)")
-            up.plot(list(paper), [v[2] for v in paper.values()], marker="s", linestyle="--", label="paper")
+                        marker="o", capsize=3, label="keqa, GT segmentation (95% bootstrap)")
+            up.plot(list(paper), [v[2] for v in paper.values()], marker="s", linestyle="--",
+                    label="paper (full system)")
             for axis in (up, acc):
                 axis.set_xticks(sorted(set(n) | set(paper)))
             up.set_xlabel(label)
@@ -434,8 +435,9 @@ def plots(report: dict, folder: Path) -> list[Path]:
             up.legend()
             a = np.array([v["accuracy"] for v in s])
             acc.errorbar(n, a, yerr=_error(a, [v["accuracy_ci"] for v in s]),
-                         marker="o", capsize=3, label="keqa (95% Wilson)")
-            acc.plot(list(paper), [v[0] for v in paper.values()], marker="s", linestyle="--", label="paper")
+                         marker="o", capsize=3, label="keqa, GT segmentation (95% Wilson)")
+            acc.plot(list(paper), [v[0] for v in paper.values()], marker="s", linestyle="--",
+                     label="paper (full system)")
             acc.set_xlabel(label)
             acc.set_ylabel("answers right (%)")
             acc.set_ylim(0, 105)
