@@ -318,11 +318,12 @@ def paper(
     from keqa.db import migrate
     from keqa.errors import BadInput
     from keqa.eval import paper as evaluation
+    from keqa.paths import writable_dir
 
     n_rooms = evaluation.parse_rooms(rooms)
     chosen = tuple(evaluation.parse_parts(parts))
-    if out is not None and out.exists() and not out.is_dir():
-        raise BadInput(f"--out {out} is a file, not a folder")
+    if out is not None:
+        writable_dir(out, "--out")        # before hours of episodes, not after
     migrate.migrate()
     with connect() as conn:
         if not score_only:
@@ -347,7 +348,6 @@ def paper(
         report = evaluation.score(conn, name, seed)
     if out is not None:
         try:
-            out.mkdir(parents=True, exist_ok=True)
             (out / "tables.md").write_text(evaluation.markdown(report))
             (out / "tables.csv").write_text(evaluation.csv_text(report))
         except OSError as err:
