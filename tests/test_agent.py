@@ -121,6 +121,38 @@ def test_objects_on_the_bed_never_send_the_agent_above_the_bed(url):
     assert episode.stop_reason in ("covered", "budget")
 
 
+# ---- viewpoints ----------------------------------------------------------------------------------
+
+def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_new_one():
+    """A view facing a wall sees the cells up to it, none behind; the caster keeps where its views'
+    samples fall, and what they see follows the occupancy of each decision."""
+    from keqa.planner import regions, viewpoints
+
+    xz = np.array([[x, z] for x in np.arange(0, 3.01, 0.25) for z in np.arange(0, 3.01, 0.25)])
+    bounds = regions.Bounds.of(xz, 0.0)
+    views = viewpoints.views_of(viewpoints.candidates(xz))
+    kept = viewpoints.Caster(bounds, 0.05)
+    lo = kept.lo_voxel
+    wall = np.array([(40, j, k) for j in range(lo[1], lo[1] + kept.shape[1]) for k in range(lo[2], lo[2] + kept.shape[2])])
+    everything = np.ones(bounds.shape, dtype=bool)
+    seen = {}
+    for name, occupied in (("empty", np.zeros((0, 3), dtype=np.int64)), ("wall", wall), ("empty again", wall[:0])):
+        got = viewpoints.gains(kept, kept.occupancy(occupied), views, xz, 0.0, 0.675, everything)
+        fresh = viewpoints.Caster(bounds, 0.05)
+        assert all(np.array_equal(a, b) for a, b in zip(got, viewpoints.gains(
+            fresh, fresh.occupancy(occupied), views, xz, 0.0, 0.675, everything)))
+        seen[name] = got
+    assert all(np.array_equal(a, b) for a, b in zip(seen["empty"], seen["empty again"]))
+    # from x <= 1.5 facing +x (yaw 90, level): with the wall at x = 2.0 m no cell beyond it
+    beyond = int(np.floor((2.05 - bounds.lo[0]) / regions.CELL)) + 1
+    facing = [v for v in range(len(views.node)) if views.yaw[v] == 90.0 and views.horizon[v] == 0.0
+              and xz[views.node[v], 0] <= 1.5]
+    assert facing
+    for v in facing:
+        x = np.unravel_index(seen["wall"][v], bounds.shape)[0]
+        assert x.max() < beyond and np.unravel_index(seen["empty"][v], bounds.shape)[0].max() >= beyond
+
+
 # ---- the same seed, the same episode ------------------------------------------------------------
 
 def _episode_rows(conn, run_id: int) -> dict:

@@ -85,6 +85,7 @@ class PlannerPolicy(Policy):
             self.bounds = regions_.Bounds.of(grid.xz, grid.y)
             self.attempted = np.zeros(self.bounds.shape, dtype=bool)
             self.candidates = viewpoints.candidates(grid.xz)
+            self.caster = viewpoints.Caster(self.bounds, ctx.run.voxel)
             # a run taken further for another question: the views its frames were taken from are taken,
             # and the cells they should have shown are not wanted again
             before = ctx.conn.execute("SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s "
@@ -92,10 +93,10 @@ class PlannerPolicy(Policy):
             for x, z, yaw, h in before:
                 self.taken.add((grid.nearest(x, z), float(round(yaw) % 360), float(round(h))))
             if before:
-                caster = viewpoints.Caster(self.bounds, ctx.run.voxel,
-                                           occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
+                occupancy = self.caster.occupancy(occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
                 nodes, yaws, horizons = (np.array(v) for v in zip(*sorted(self.taken)))
-                shown = viewpoints.gains(caster, viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float)),
+                shown = viewpoints.gains(self.caster, occupancy,
+                                         viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float)),
                                          grid.xz, grid.y, ctx.camera_y, np.ones(self.bounds.shape, dtype=bool))
                 self.attempted.ravel()[np.unique(np.concatenate(shown))] = True
         if ctx.frames == 0:       # first, a look around where it stands
@@ -116,12 +117,12 @@ class PlannerPolicy(Policy):
             return opening
 
         t = time.perf_counter()
-        caster = viewpoints.Caster(self.bounds, voxel, occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
+        occupancy = self.caster.occupancy(occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
         views = viewpoints.views_of(self.candidates)
         fresh = np.array([(int(n), float(y), float(h)) not in self.taken
                           for n, y, h in zip(views.node, views.yaw, views.horizon)], dtype=bool)
         views = viewpoints.Views(views.node[fresh], views.yaw[fresh], views.horizon[fresh])
-        view_sets = viewpoints.gains(caster, views, grid.xz, grid.y, ctx.camera_y, wanted)
+        view_sets = viewpoints.gains(self.caster, occupancy, views, grid.xz, grid.y, ctx.camera_y, wanted)
         nodes = np.unique(views.node)
         sets = [np.unique(np.concatenate([view_sets[v] for v in np.flatnonzero(views.node == n)] or [np.zeros(0, int)]))
                 for n in nodes]
