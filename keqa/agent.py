@@ -249,10 +249,12 @@ class Context:
 
 class Policy:
     """A policy proposes steps; the loop takes them. ``wants_objects``: rebuild the run's objects from its
-    voxels before each decision."""
+    voxels before each decision; ``wants_relations``: their relations too (without, a run stopped
+    between decisions has objects and no relations; the episode's end builds both)."""
 
     name = "policy"
     wants_objects = False
+    wants_relations = True
 
     def next(self, ctx: Context) -> list[Step] | Stop:
         raise NotImplementedError
@@ -619,6 +621,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         decisions: list[float] = []
         rebuilds: list[float] = []
         stop_reason, built_at = None, None
+        builder = objects.Builder(run)
         stop_at = None if max_steps is None else first_step + max_steps
         try:
             while True:
@@ -634,7 +637,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                     folder.wait()       # what the policy reads is the memory folds at fixed steps give
                     if policy.wants_objects and run.steps and built_at != run.steps:
                         t = time.perf_counter()
-                        objects.build(conn, run)
+                        builder.build(conn, relations=policy.wants_relations)
                         conn.commit()
                         rebuilds.append(time.perf_counter() - t)
                         built_at = run.steps
@@ -690,7 +693,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
             store.set_status(conn, run, "interrupted")
             return Episode(run, stop_reason, run.steps, max(moves), max(moves) * GRID,
                            time.perf_counter() - started, decisions, {}, agent_moves=moves)
-        built = objects.build(conn, run)
+        built = builder.build(conn)
         conn.commit()
         store.set_status(conn, run, "done")
         return Episode(run, stop_reason, run.steps - first_step, max(moves), max(moves) * GRID,

@@ -153,6 +153,40 @@ def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_n
         assert x.max() < beyond and np.unravel_index(seen["empty"][v], bounds.shape)[0].max() >= beyond
 
 
+# ---- objects rebuilt before each decision -------------------------------------------------------
+
+def test_objects_rebuilt_before_each_decision_are_those_a_whole_build_gives(url, monkeypatch):
+    """The loop rebuilds the run's objects incrementally (keqa.memory.objects.Builder): at every
+    decision of an MCTS episode in a real room, the objects are those a build from nothing gives, and
+    some categories were kept as they were."""
+    from keqa.agent import explore
+    from keqa.memory import objects
+    from keqa.planner.policies import MCTSPolicy
+
+    objects_of = lambda conn, run: conn.execute(   # noqa: E731
+        "SELECT object_id, category, box::text, score, voxel_count FROM keqa.perceived_objects WHERE run_id = %s "
+        "ORDER BY 1", (run.run_id,)).fetchall()
+    built, kept = [], []
+    incremental = objects.Builder.build
+
+    def checked(self, conn, relations=True):
+        out = incremental(self, conn, relations)
+        got = objects_of(conn, self.run)
+        assert incremental(objects.Builder(self.run), conn, relations) == out
+        assert objects_of(conn, self.run) == got
+        built.append(len(got))
+        kept.append(len(self.kept))
+        return out
+
+    monkeypatch.setattr(objects.Builder, "build", checked)
+    triplets = [{"object1_category": "SoapBar", "relation": "on", "object2_category": "CounterTop"},
+                {"object1_category": "SoapBar", "relation": "near", "object2_category": "Sink"}]
+    with psycopg.connect(url) as conn:
+        episode = explore(conn, BATHROOM, MCTSPolicy(triplets), max_steps=40, seed=5)
+    assert len(built) == len(episode.rebuilds) + 1 >= 3 and min(built) > 5
+    assert max(kept) > 0
+
+
 # ---- the same seed, the same episode ------------------------------------------------------------
 
 def _episode_rows(conn, run_id: int) -> dict:

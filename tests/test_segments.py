@@ -59,3 +59,28 @@ def test_touching_pieces_no_frame_saw_apart_are_one_object():
     # and without any segment, no object: associate only places voxels segments held
     owner = associate(np.array(a), np.array(["Cabinet"] * len(a), dtype=object), [])
     assert (owner == -1).all()
+
+
+def test_each_category_is_associated_as_if_it_were_alone():
+    """Two categories in the same voxels, seen in the same frames: each one's objects are those it
+    gives alone (keqa.memory.objects.Builder clusters again only the categories that changed)."""
+    cabinets, drawers = _block(0, 4) + _block(4, 8), _block(2, 6)
+    both = cabinets + drawers
+    category = np.array(["Cabinet"] * len(cabinets) + ["Drawer"] * len(drawers), dtype=object)
+    frame = lambda *parts: (np.concatenate([pack(np.array(v)) for v, _, _ in parts]),      # noqa: E731
+                            np.concatenate([np.full(len(v), s) for v, s, _ in parts]),
+                            np.concatenate([np.full(len(v), c) for v, _, c in parts]), ["Cabinet", "Drawer"])
+    frames = [frame((_block(0, 4), 0, 0), (_block(4, 8), 1, 0), (drawers, 0, 1)),
+              frame((_block(0, 4), 2, 0), (drawers[:6], 5, 1)), frame((_block(4, 8), 0, 0), (drawers[6:], 1, 1))]
+    together = associate(np.array(both), category, frames)
+
+    def groups(voxels, owner):
+        out = {}
+        for v, o in zip(voxels, owner):
+            out.setdefault(int(o), set()).add(tuple(v))
+        return sorted(map(sorted, out.values()))
+
+    for name, voxels in (("Cabinet", cabinets), ("Drawer", drawers)):
+        alone = associate(np.array(voxels), np.array([name] * len(voxels), dtype=object), frames)
+        assert groups(voxels, together[category == name]) == groups(voxels, alone)
+    assert len(groups(cabinets, together[category == "Cabinet"])) == 2

@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 
 from keqa.memory import segments
 from keqa.memory.store import Run
-from keqa.scenes import relations
+from keqa.scenes import relations as relations_
 
 MIN_SHARE = 0.1
 SEAM_SHARE = 0.2
@@ -109,26 +109,69 @@ def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, 
 def build(conn, run: Run, min_voxels: int | None = None, link: int = LINK,
           min_share: float = MIN_SHARE, seam_share: float = SEAM_SHARE, min_score: float = MIN_SCORE) -> dict:
     """Replace the run's perceived objects and relations with those its voxels give now."""
-    with conn.transaction():
-        # The run's rows all came since autovacuum last looked: on statistics that stale, the planner
-        # joined labels to voxels by nested loops over millions of rows. Hash and merge joins are right
-        # for any size of run, and in memory its sorts stay off the disk.
-        conn.execute("SET LOCAL enable_nestloop = off")
-        conn.execute("SET LOCAL work_mem = '64MB'")
-        rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel,
-                                        "share": min_share, "seam": seam_share}).fetchall()
-        conn.execute("RESET enable_nestloop")      # the caller's transaction goes on as it was
-        conn.execute("RESET work_mem")
-    objects = [o for o in cluster(rows, min_voxels, link, segments.read(conn, run.room_id, run.run_id))
-               if o["score"] >= min_score]
-    with conn.transaction():
-        conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",
-                     (run.room_id, run.run_id))   # their relations go with them (ON DELETE CASCADE)
-        with conn.cursor() as cur:
-            cur.executemany(
-                "INSERT INTO keqa.perceived_objects (room_id, run_id, object_id, category, box, score, voxel_count) "
-                "VALUES (%s, %s, %s, %s, cube(%s::float8[], %s::float8[]), %s, %s)",
-                [(run.room_id, run.run_id, o["object_id"], o["category"], o["lo"].tolist(), o["hi"].tolist(),
-                  o["score"], o["voxel_count"]) for o in objects])
-        n_relations = relations.compute_perceived(conn, run.room_id, run.run_id)
-    return {"objects": len(objects), "relations": n_relations}
+    return Builder(run, min_voxels, link, min_share, seam_share, min_score).build(conn)
+
+
+class Builder:
+    """A run's objects, built again and again as its frames come (the episode loop, before each decision),
+    each time the same objects a whole build gives.
+
+    The objects of a category depend on its labelled voxels and on what frames segmented of it alone
+    (segments.associate never joins or parts two categories), so a category whose labelled voxels are
+    as at the last build, and of which no frame since segmented anything, keeps its objects; only the
+    others are clustered again. Frames' segments never change: each is read once."""
+
+    def __init__(self, run: Run, min_voxels: int | None = None, link: int = LINK, min_share: float = MIN_SHARE,
+                 seam_share: float = SEAM_SHARE, min_score: float = MIN_SCORE):
+        self.run, self.min_voxels, self.link = run, min_voxels, link
+        self.min_share, self.seam_share, self.min_score = min_share, seam_share, min_score
+        self.frames: list[segments.Frame] = []
+        self.rows: dict[str, list[tuple]] = {}        # per category, its labelled voxels at the last build
+        self.objects: dict[str, list[dict]] = {}      # and its objects
+        self.kept: list[str] = []                     # the categories the last build did not cluster again
+
+    def build(self, conn, relations: bool = True) -> dict:
+        """Replace the run's perceived objects with those its voxels give now, and their relations (or,
+        without ``relations``, none: a caller that reads objects only)."""
+        run = self.run
+        with conn.transaction():
+            # The run's rows all came since autovacuum last looked: on statistics that stale, the planner
+            # joined labels to voxels by nested loops over millions of rows. Hash and merge joins are right
+            # for any size of run, and in memory its sorts stay off the disk.
+            conn.execute("SET LOCAL enable_nestloop = off")
+            conn.execute("SET LOCAL work_mem = '64MB'")
+            rows = conn.execute(_LABELLED, {"room": run.room_id, "run": run.run_id, "v": run.voxel,
+                                            "share": self.min_share, "seam": self.seam_share}).fetchall()
+            conn.execute("RESET enable_nestloop")      # the caller's transaction goes on as it was
+            conn.execute("RESET work_mem")
+        last: dict[int, int] = {}
+        for f in self.frames:
+            last[f.agent] = max(last.get(f.agent, -1), f.step)
+        new = segments.read(conn, run.room_id, run.run_id, last)
+        if new:
+            self.frames = sorted(self.frames + new, key=lambda f: (f.step, f.agent))
+        by_category: dict[str, list[tuple]] = {}
+        for r in rows:
+            by_category.setdefault(r[3], []).append(r)
+        segmented = {f.names[c] for f in new for c in np.unique(f.category)}
+        changed = sorted(c for c in set(by_category) | set(self.rows)
+                         if c in segmented or by_category.get(c) != self.rows.get(c))
+        self.kept = sorted(set(by_category) - set(changed))
+        found: dict[str, list[dict]] = {c: [] for c in changed}
+        for o in cluster([r for c in changed for r in by_category.get(c, [])], self.min_voxels, self.link,
+                         self.frames):
+            if o["score"] >= self.min_score:
+                found[o["category"]].append(o)
+        self.rows, self.objects = by_category, {c: o for c, o in (self.objects | found).items() if o}
+        objects = [o for c in sorted(self.objects) for o in self.objects[c]]
+        with conn.transaction():
+            conn.execute("DELETE FROM keqa.perceived_objects WHERE room_id = %s AND run_id = %s",
+                         (run.room_id, run.run_id))   # their relations go with them (ON DELETE CASCADE)
+            with conn.cursor() as cur:
+                cur.executemany(
+                    "INSERT INTO keqa.perceived_objects (room_id, run_id, object_id, category, box, score, voxel_count) "
+                    "VALUES (%s, %s, %s, %s, cube(%s::float8[], %s::float8[]), %s, %s)",
+                    [(run.room_id, run.run_id, o["object_id"], o["category"], o["lo"].tolist(), o["hi"].tolist(),
+                      o["score"], o["voxel_count"]) for o in objects])
+            n_relations = relations_.compute_perceived(conn, run.room_id, run.run_id) if relations else 0
+        return {"objects": len(objects), "relations": n_relations}

@@ -25,6 +25,8 @@ step order:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -34,14 +36,28 @@ JOIN_SHARE = 0.2
 JOIN_MIN = 2
 
 
-def read(conn, room: str, run_id: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]]:
-    """[(voxel keys, segment numbers, category indices, the frame's category names)] of the run's
-    frames, in step order."""
-    return [(np.array(keys, dtype=np.int64), np.array(segment, dtype=np.int64), np.array(category, dtype=np.int64),
-             names)
-            for keys, segment, category, names in conn.execute(
-                "SELECT voxel_key, segment, category, categories FROM keqa.memory_segments "
-                "WHERE room_id = %s AND run_id = %s ORDER BY step, agent", (room, run_id))]
+class Frame(NamedTuple):
+    """What one frame segmented: its voxel keys, their segment numbers and category indices (into
+    ``names``, the frame's category names); and which step of which agent it was."""
+
+    keys: np.ndarray
+    segment: np.ndarray
+    category: np.ndarray
+    names: list[str]
+    step: int
+    agent: int
+
+
+def read(conn, room: str, run_id: int, after: dict[int, int] | None = None) -> list[Frame]:
+    """The run's frames' segments, in step order (then agent); with ``after`` ({agent: step}), only
+    those of later steps (an agent not in it: all its steps)."""
+    last = [after.get(a, -1) for a in range(max(after, default=-1) + 1)] if after else []
+    return [Frame(np.array(keys, dtype=np.int64), np.array(segment, dtype=np.int64), np.array(category, dtype=np.int64),
+                  names, step, agent)
+            for keys, segment, category, names, step, agent in conn.execute(
+                "SELECT voxel_key, segment, category, categories, step, agent FROM keqa.memory_segments "
+                "WHERE room_id = %s AND run_id = %s AND step > coalesce((%s::integer[])[agent + 1], -1) "
+                "ORDER BY step, agent", (room, run_id, last))]
 
 
 class _Owners:
@@ -88,7 +104,7 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
     sorted_combined = combined[order]
     owners = _Owners()
     apart: set[tuple[int, int]] = set()
-    for keys, segment, category, frame_names in frames:
+    for keys, segment, category, frame_names, *_ in frames:       # a Frame, or its first four fields
         fc = np.array([names.get(c, -1) for c in frame_names] + [-1], dtype=np.int64)[category]
         rank = np.minimum(np.searchsorted(voxels, keys), len(voxels) - 1)
         fc[voxels[rank] != keys] = -1                        # a voxel clustering does not have

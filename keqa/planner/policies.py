@@ -60,6 +60,7 @@ def _edge(shape, axis, shift) -> np.ndarray:
 
 class PlannerPolicy(Policy):
     wants_objects = True
+    wants_relations = False     # regions and openables are read from objects alone
 
     def __init__(self, triplets: list[dict]):
         self.triplets = regions_.triplets_json(triplets)
