@@ -133,7 +133,8 @@ def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_n
     views = viewpoints.views_of(viewpoints.candidates(xz))
     kept = viewpoints.Caster(bounds, 0.05)
     lo = kept.lo_voxel
-    wall = np.array([(40, j, k) for j in range(lo[1], lo[1] + kept.shape[1]) for k in range(lo[2], lo[2] + kept.shape[2])])
+    wall = np.array([(40, j, k) for j in range(lo[1], lo[1] + kept.shape[1])
+                     for k in range(lo[2], lo[2] + kept.shape[2])])
     everything = np.ones(bounds.shape, dtype=bool)
     seen = {}
     for name, occupied in (("empty", np.zeros((0, 3), dtype=np.int64)), ("wall", wall), ("empty again", wall[:0])):

@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 
 from keqa.memory import segments
 from keqa.memory.store import Run
+from keqa.perception.fusion import pack
 from keqa.scenes import relations as relations_
 
 MIN_SHARE = 0.1
@@ -91,12 +92,13 @@ def cluster(rows: list[tuple], min_voxels: int | None = None, link: int = LINK, 
             component[members] = connected_components(graph, directed=False)[1] + component.max() + 1
     objects = []
     found: dict[str, list] = {}
+    packed = pack(keys)      # in the keys' order
     order = np.argsort(component, kind="stable")
     order = order[component[order] >= 0]
     for members in np.split(order, np.flatnonzero(np.diff(component[order])) + 1):
         if len(members) < min_voxels:
             continue
-        first = min(map(tuple, keys[members].tolist()))   # components are disjoint: no ties
+        first = int(packed[members].min())   # the lowest key (components are disjoint: no ties)
         found.setdefault(category[members[0]], []).append((first, members))
     for c in sorted(found):
         for number, (_, members) in enumerate(sorted(found[c], key=lambda f: f[0]), start=1):

@@ -78,6 +78,11 @@ class _Owners:
             self.parent[a], a = root, self.parent[a]
         return root
 
+    def roots(self, numbers: np.ndarray) -> np.ndarray:
+        """The root of each object number (-1, no object, stays -1)."""
+        unique, inverse = np.unique(numbers, return_inverse=True)
+        return np.array([self.find(int(o)) if o >= 0 else -1 for o in unique], dtype=np.int64)[inverse.ravel()]
+
     def union(self, a: int, b: int) -> int:
         a, b = self.find(a), self.find(b)
         if a != b:
@@ -143,13 +148,14 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
         for objs in by_category.values():
             objs = sorted({owners.find(o) for o in objs})
             apart.update((a, b) for i, a in enumerate(objs) for b in objs[i + 1:])
-    roots = np.array([owners.find(int(o)) if o >= 0 else -1 for o in owner], dtype=np.int64)
+    roots = owners.roots(owner)
     apart = {(owners.find(a), owners.find(b)) for a, b in apart}
     apart |= {(b, a) for a, b in apart}
     # Touching pieces that no frame saw apart are one object.
     pairs = cKDTree(np.asarray(voxel_keys)).query_pairs(r=1, p=np.inf, output_type="ndarray")
     pairs = pairs[(cat[pairs[:, 0]] == cat[pairs[:, 1]]) & (roots[pairs[:, 0]] >= 0) & (roots[pairs[:, 1]] >= 0)]
-    for ra, rb in sorted({(int(a), int(b)) for a, b in zip(roots[pairs[:, 0]], roots[pairs[:, 1]]) if a != b}):
+    a, b = roots[pairs[:, 0]], roots[pairs[:, 1]]
+    for ra, rb in np.unique(np.column_stack([a, b])[a != b], axis=0).tolist():     # in order, each once
         ra, rb = owners.find(ra), owners.find(rb)
         if ra == rb or (ra, rb) in apart:
             continue
@@ -157,4 +163,4 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
         other = rb if merged == ra else ra
         for x, y in [p for p in apart if other in p]:
             apart.add((merged if x == other else x, merged if y == other else y))
-    return np.array([owners.find(int(o)) if o >= 0 else -1 for o in roots], dtype=np.int64)
+    return owners.roots(roots)
