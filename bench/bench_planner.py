@@ -5,9 +5,10 @@
 
 For each room, the first K-EQA question of the dataset (its plan program's triplets), one episode
 of the policy with gt perception (seed 0), timed: the whole episode (wall), each decision of the
-policy (regions in SQL, viewpoint gains by casting, the choice: MCTS's search), and each rebuild of
-the run's objects that the loop does before a decision (keqa.memory.objects.build rebuilds the whole
-run's objects: measured here before any incremental version). Prints medians and p90s.
+policy (regions in SQL, viewpoint gains by casting, the choice: MCTS's search), each rebuild of the
+run's objects that the loop does before a decision (keqa.memory.objects.Builder: the categories
+whose voxels changed), and how long each decision waited for the folds of the batches ended before
+it. Prints medians and p90s, and each room's run (to compare episodes row for row).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     load = os.getloadavg()
-    timings = {"regions": [], "gains": [], "choose": [], "decision": [], "rebuild": [], "episode": []}
+    timings = {"regions": [], "gains": [], "choose": [], "decision": [], "rebuild": [], "fold_wait": [],
+               "episode": []}
     per_room = []
     with connect() as conn:
         for room in args.rooms.split(","):
@@ -64,9 +66,11 @@ def main() -> None:
                 timings[k] += getattr(policy, "timings", {}).get(k, [])
             timings["decision"] += episode.decisions[1:]      # the first is the look-around, decided on nothing
             timings["rebuild"] += episode.rebuilds
+            timings["fold_wait"] += episode.fold_waits[1:]
             timings["episode"].append(wall)
-            per_room.append({"room": room, "question": row[0], "right": same(got, row[3]), "frames": episode.frames,
-                             "path_m": episode.path_m, "stop": episode.stop_reason, "wall_s": round(wall, 2)})
+            per_room.append({"room": room, "run": episode.run.run_id, "question": row[0], "right": same(got, row[3]),
+                             "frames": episode.frames, "path_m": episode.path_m, "stop": episode.stop_reason,
+                             "wall_s": round(wall, 2)})
     report = {"policy": args.policy, "load_average_at_start": [round(v, 2) for v in load],
               "load_average_at_end": [round(v, 2) for v in os.getloadavg()],
               "timings": {k: stats(v) for k, v in timings.items()}, "rooms": per_room}
@@ -79,8 +83,8 @@ def main() -> None:
         if v:
             print(f"  {k:10s} n={v['n']:3d}  median {v['median_s']:.3f} s  p90 {v['p90_s']:.3f} s")
     for r in per_room:
-        print(f"  {r['room']}: {r['frames']} frames, {r['path_m']:.2f} m, {r['stop']}, {r['wall_s']} s, "
-              f"{'right' if r['right'] else 'wrong'}")
+        print(f"  {r['room']} (run {r['run']}): {r['frames']} frames, {r['path_m']:.2f} m, {r['stop']}, "
+              f"{r['wall_s']} s, {'right' if r['right'] else 'wrong'}")
 
 
 if __name__ == "__main__":

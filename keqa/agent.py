@@ -325,6 +325,7 @@ class Episode:
     built: dict
     rebuilds: list[float] = field(default_factory=list)     # seconds each rebuild of objects took
     agent_moves: list[int] = field(default_factory=list)    # each agent's grid moves (moves: the longest)
+    fold_waits: list[float] = field(default_factory=list)   # seconds each decision waited for folds
 
     @property
     def agent_paths_m(self) -> list[float]:
@@ -620,6 +621,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         waiting: dict[int, int] = {}     # agents with nothing to do: the decision count when they stopped
         decisions: list[float] = []
         rebuilds: list[float] = []
+        fold_waits: list[float] = []
         stop_reason, built_at = None, None
         builder = objects.Builder(run)
         stop_at = None if max_steps is None else first_step + max_steps
@@ -634,7 +636,9 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
                 k = min(ready, key=lambda k: (bodies[k].moves + bodies[k].frames, k))   # acting at the same time
                 b = bodies[k]
                 if not queues[k]:
+                    t = time.perf_counter()
                     folder.wait()       # what the policy reads is the memory folds at fixed steps give
+                    fold_waits.append(time.perf_counter() - t)
                     if policy.wants_objects and run.steps and built_at != run.steps:
                         t = time.perf_counter()
                         builder.build(conn, relations=policy.wants_relations)
@@ -697,7 +701,7 @@ def explore(conn, room: str | None, policy: Policy, perception: str = "gt", voxe
         conn.commit()
         store.set_status(conn, run, "done")
         return Episode(run, stop_reason, run.steps - first_step, max(moves), max(moves) * GRID,
-                       time.perf_counter() - started, decisions, built, rebuilds, moves)
+                       time.perf_counter() - started, decisions, built, rebuilds, moves, fold_waits)
     finally:
         if controller is not None:
             controller.stop()
