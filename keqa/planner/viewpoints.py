@@ -24,7 +24,7 @@ RAYS = 10
 RANGE = 4.0
 STEP = 2             # voxels a ray marches per sample; occupancy is grown by a voxel so no surface is skipped
 FOV = 90.0
-BATCH = 256          # views cast together
+BATCH = 64           # views cast together (their samples stay in the cache)
 
 
 @dataclass
@@ -96,11 +96,10 @@ class Caster:
         points = o[:, None, None, :] + dirs[:, :, None, :] * self.steps[None, None, :, None]           # (B, R, S, 3)
         v = np.floor(points / self.voxel).astype(np.int64) - self.lo_voxel
         inside = ((v >= 0) & (v < np.array(self.shape))).all(axis=-1)
-        voxel = np.ravel_multi_index(tuple(np.moveaxis(np.where(inside[..., None], v, 0), -1, 0)), self.shape)
-        voxel = np.where(inside, voxel, int(np.prod(self.shape))).astype(np.int32)
+        voxel = np.where(inside, _flat(v, self.shape), int(np.prod(self.shape))).astype(np.int32)
         cells = np.floor((points - self.bounds.lo) / CELL).astype(np.int64)
-        cells = np.minimum(np.maximum(cells, 0), np.array(self.bounds.shape) - 1)   # kept samples lie inside
-        cell = np.ravel_multi_index(tuple(np.moveaxis(cells, -1, 0)), self.bounds.shape).astype(np.int32)
+        cells = np.clip(cells, 0, np.array(self.bounds.shape) - 1)      # kept samples lie inside
+        cell = _flat(cells, self.bounds.shape).astype(np.int32)
         before = np.where(inside.all(axis=-1), inside.shape[-1], (~inside).argmax(axis=-1))
         for n, key in enumerate(fresh):
             self._samples[key] = (voxel[n], cell[n], before[n])
@@ -124,6 +123,11 @@ class Caster:
             seen[np.nonzero(keep)[0], cell[keep]] = True
             out += [np.flatnonzero(v) for v in seen]
         return out
+
+
+def _flat(ijk: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """Flat (C order) indices of (..., 3) indices inside ``shape``; indices outside give numbers that mean nothing."""
+    return (ijk[..., 0] * shape[1] + ijk[..., 1]) * shape[2] + ijk[..., 2]
 
 
 def _key(origin: np.ndarray, yaw, horizon) -> tuple[float, ...]:
