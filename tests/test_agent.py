@@ -121,6 +121,73 @@ def test_objects_on_the_bed_never_send_the_agent_above_the_bed(url):
     assert episode.stop_reason in ("covered", "budget")
 
 
+# ---- viewpoints ----------------------------------------------------------------------------------
+
+def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_new_one():
+    """A view facing a wall sees the cells up to it, none behind; the caster keeps where its views'
+    samples fall, and what they see follows the occupancy of each decision."""
+    from keqa.planner import regions, viewpoints
+
+    xz = np.array([[x, z] for x in np.arange(0, 3.01, 0.25) for z in np.arange(0, 3.01, 0.25)])
+    bounds = regions.Bounds.of(xz, 0.0)
+    views = viewpoints.views_of(viewpoints.candidates(xz))
+    kept = viewpoints.Caster(bounds, 0.05)
+    lo = kept.lo_voxel
+    wall = np.array([(40, j, k) for j in range(lo[1], lo[1] + kept.shape[1])
+                     for k in range(lo[2], lo[2] + kept.shape[2])])
+    everything = np.ones(bounds.shape, dtype=bool)
+    seen = {}
+    for name, occupied in (("empty", np.zeros((0, 3), dtype=np.int64)), ("wall", wall), ("empty again", wall[:0])):
+        got = viewpoints.gains(kept, kept.occupancy(occupied), views, xz, 0.0, 0.675, everything)
+        fresh = viewpoints.Caster(bounds, 0.05)
+        assert all(np.array_equal(a, b) for a, b in zip(got, viewpoints.gains(
+            fresh, fresh.occupancy(occupied), views, xz, 0.0, 0.675, everything)))
+        seen[name] = got
+    assert all(np.array_equal(a, b) for a, b in zip(seen["empty"], seen["empty again"]))
+    # from x <= 1.5 facing +x (yaw 90, level): with the wall at x = 2.0 m no cell beyond it
+    beyond = int(np.floor((2.05 - bounds.lo[0]) / regions.CELL)) + 1
+    facing = [v for v in range(len(views.node)) if views.yaw[v] == 90.0 and views.horizon[v] == 0.0
+              and xz[views.node[v], 0] <= 1.5]
+    assert facing
+    for v in facing:
+        x = np.unravel_index(seen["wall"][v], bounds.shape)[0]
+        assert x.max() < beyond and np.unravel_index(seen["empty"][v], bounds.shape)[0].max() >= beyond
+
+
+# ---- objects rebuilt before each decision -------------------------------------------------------
+
+def test_objects_rebuilt_before_each_decision_are_those_a_whole_build_gives(url, monkeypatch):
+    """The loop rebuilds the run's objects incrementally (keqa.memory.objects.Builder): at every
+    decision of an MCTS episode in a real room, the objects are those a build from nothing gives, and
+    some categories were kept as they were."""
+    from keqa.agent import explore
+    from keqa.memory import objects
+    from keqa.planner.policies import MCTSPolicy
+
+    objects_of = lambda conn, run: conn.execute(   # noqa: E731
+        "SELECT object_id, category, box::text, score, voxel_count FROM keqa.perceived_objects WHERE run_id = %s "
+        "ORDER BY 1", (run.run_id,)).fetchall()
+    built, kept = [], []
+    incremental = objects.Builder.build
+
+    def checked(self, conn, relations=True):
+        out = incremental(self, conn, relations)
+        got = objects_of(conn, self.run)
+        assert incremental(objects.Builder(self.run), conn, relations) == out
+        assert objects_of(conn, self.run) == got
+        built.append(len(got))
+        kept.append(len(self.kept))
+        return out
+
+    monkeypatch.setattr(objects.Builder, "build", checked)
+    triplets = [{"object1_category": "SoapBar", "relation": "on", "object2_category": "CounterTop"},
+                {"object1_category": "SoapBar", "relation": "near", "object2_category": "Sink"}]
+    with psycopg.connect(url) as conn:
+        episode = explore(conn, BATHROOM, MCTSPolicy(triplets), max_steps=40, seed=5)
+    assert len(built) == len(episode.rebuilds) + 1 >= 3 and min(built) > 5
+    assert max(kept) > 0
+
+
 # ---- the same seed, the same episode ------------------------------------------------------------
 
 def _episode_rows(conn, run_id: int) -> dict:

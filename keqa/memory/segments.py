@@ -25,6 +25,8 @@ step order:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -34,14 +36,28 @@ JOIN_SHARE = 0.2
 JOIN_MIN = 2
 
 
-def read(conn, room: str, run_id: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]]:
-    """[(voxel keys, segment numbers, category indices, the frame's category names)] of the run's
-    frames, in step order."""
-    return [(np.array(keys, dtype=np.int64), np.array(segment, dtype=np.int64), np.array(category, dtype=np.int64),
-             names)
-            for keys, segment, category, names in conn.execute(
-                "SELECT voxel_key, segment, category, categories FROM keqa.memory_segments "
-                "WHERE room_id = %s AND run_id = %s ORDER BY step, agent", (room, run_id))]
+class Frame(NamedTuple):
+    """What one frame segmented: its voxel keys, their segment numbers and category indices (into
+    ``names``, the frame's category names); and which step of which agent it was."""
+
+    keys: np.ndarray
+    segment: np.ndarray
+    category: np.ndarray
+    names: list[str]
+    step: int
+    agent: int
+
+
+def read(conn, room: str, run_id: int, after: dict[int, int] | None = None) -> list[Frame]:
+    """The run's frames' segments, in step order (then agent); with ``after`` ({agent: step}), only
+    those of later steps (an agent not in it: all its steps)."""
+    last = [after.get(a, -1) for a in range(max(after, default=-1) + 1)] if after else []
+    return [Frame(np.array(keys, dtype=np.int64), np.array(segment, dtype=np.int64), np.array(category, dtype=np.int64),
+                  names, step, agent)
+            for keys, segment, category, names, step, agent in conn.execute(
+                "SELECT voxel_key, segment, category, categories, step, agent FROM keqa.memory_segments "
+                "WHERE room_id = %s AND run_id = %s AND step > coalesce((%s::integer[])[agent + 1], -1) "
+                "ORDER BY step, agent", (room, run_id, last))]
 
 
 class _Owners:
@@ -61,6 +77,11 @@ class _Owners:
         while self.parent[a] != root:
             self.parent[a], a = root, self.parent[a]
         return root
+
+    def roots(self, numbers: np.ndarray) -> np.ndarray:
+        """The root of each object number (-1, no object, stays -1)."""
+        unique, inverse = np.unique(numbers, return_inverse=True)
+        return np.array([self.find(int(o)) if o >= 0 else -1 for o in unique], dtype=np.int64)[inverse.ravel()]
 
     def union(self, a: int, b: int) -> int:
         a, b = self.find(a), self.find(b)
@@ -88,7 +109,7 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
     sorted_combined = combined[order]
     owners = _Owners()
     apart: set[tuple[int, int]] = set()
-    for keys, segment, category, frame_names in frames:
+    for keys, segment, category, frame_names, *_ in frames:       # a Frame, or its first four fields
         fc = np.array([names.get(c, -1) for c in frame_names] + [-1], dtype=np.int64)[category]
         rank = np.minimum(np.searchsorted(voxels, keys), len(voxels) - 1)
         fc[voxels[rank] != keys] = -1                        # a voxel clustering does not have
@@ -127,13 +148,14 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
         for objs in by_category.values():
             objs = sorted({owners.find(o) for o in objs})
             apart.update((a, b) for i, a in enumerate(objs) for b in objs[i + 1:])
-    roots = np.array([owners.find(int(o)) if o >= 0 else -1 for o in owner], dtype=np.int64)
+    roots = owners.roots(owner)
     apart = {(owners.find(a), owners.find(b)) for a, b in apart}
     apart |= {(b, a) for a, b in apart}
     # Touching pieces that no frame saw apart are one object.
     pairs = cKDTree(np.asarray(voxel_keys)).query_pairs(r=1, p=np.inf, output_type="ndarray")
     pairs = pairs[(cat[pairs[:, 0]] == cat[pairs[:, 1]]) & (roots[pairs[:, 0]] >= 0) & (roots[pairs[:, 1]] >= 0)]
-    for ra, rb in sorted({(int(a), int(b)) for a, b in zip(roots[pairs[:, 0]], roots[pairs[:, 1]]) if a != b}):
+    a, b = roots[pairs[:, 0]], roots[pairs[:, 1]]
+    for ra, rb in np.unique(np.column_stack([a, b])[a != b], axis=0).tolist():     # in order, each once
         ra, rb = owners.find(ra), owners.find(rb)
         if ra == rb or (ra, rb) in apart:
             continue
@@ -141,4 +163,4 @@ def associate(voxel_keys: np.ndarray, voxel_category: np.ndarray, frames) -> np.
         other = rb if merged == ra else ra
         for x, y in [p for p in apart if other in p]:
             apart.add((merged if x == other else x, merged if y == other else y))
-    return np.array([owners.find(int(o)) if o >= 0 else -1 for o in roots], dtype=np.int64)
+    return owners.roots(roots)
