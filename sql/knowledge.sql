@@ -7,13 +7,14 @@
 
 -- '/r/UsedFor', 'UsedFor' or 'used for' -> '/r/UsedFor'.
 CREATE FUNCTION keqa.kg_relation(relation text) RETURNS text
-LANGUAGE sql STABLE STRICT PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
-    SELECT r.relation
-      FROM keqa.kg_relations r
-     WHERE r.relation = $1
-        OR lower(r.name) = lower(replace(replace($1, ' ', ''), '_', ''))
-     ORDER BY (r.relation = $1) DESC
-     LIMIT 1
+LANGUAGE sql STABLE STRICT PARALLEL SAFE AS $$
+    -- by its id, then its name as written (both indexed), then its name in any case and spacing
+    SELECT coalesce(
+        (SELECT r.relation FROM keqa.kg_relations r WHERE r.relation = $1),
+        (SELECT r.relation FROM keqa.kg_relations r WHERE r.name = $1),
+        (SELECT r.relation FROM keqa.kg_relations r
+          WHERE lower(r.name COLLATE "C") = lower(replace(replace($1, ' ', ''), '_', '') COLLATE "C")
+          ORDER BY r.relation LIMIT 1))
 $$;
 
 CREATE FUNCTION keqa.categories_with_knowledge(relation text, entity text, max_hops integer DEFAULT 1)

@@ -25,30 +25,38 @@ $$;
 -- The phrase and the singular forms its last word may have ("knives" -> "knife", "cookies" ->
 -- "cookie" or "cooky"). Callers keep the variants that exist in their vocabulary.
 CREATE FUNCTION keqa.phrase_variants(phrase text) RETURNS SETOF text
-LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE ROWS 4 SET plan_cache_mode = force_generic_plan AS $$
-    WITH p AS (
-        SELECT keqa.normalize_phrase(phrase) AS norm
-    ), w AS (
-        SELECT norm,
-               coalesce(substring(norm FROM '^(.* )[^ ]+$'), '') AS head,
-               substring(norm FROM '([^ ]+)$') AS last
-          FROM p WHERE norm IS NOT NULL
-    ), irregular(plural, singular) AS (VALUES
-        ('knives', 'knife'), ('wives', 'wife'), ('lives', 'life'), ('leaves', 'leaf'),
-        ('loaves', 'loaf'), ('shelves', 'shelf'), ('halves', 'half'), ('wolves', 'wolf'),
-        ('men', 'man'), ('women', 'woman'), ('children', 'child'), ('feet', 'foot'),
-        ('teeth', 'tooth'), ('geese', 'goose'), ('mice', 'mouse'), ('people', 'person'),
-        ('dice', 'die'), ('cacti', 'cactus'), ('fungi', 'fungus'), ('oxen', 'ox')
-    )
-    SELECT DISTINCT v FROM (
-        SELECT norm AS v FROM w
-        UNION ALL SELECT head || i.singular FROM w JOIN irregular i ON i.plural = w.last
-        UNION ALL SELECT head || left(last, -3) || 'y' FROM w WHERE last ~ '[^aeiou]ies$'
-        UNION ALL SELECT head || left(last, -3) || 'f' FROM w WHERE last ~ 'ves$'
-        UNION ALL SELECT head || left(last, -3) || 'fe' FROM w WHERE last ~ 'ves$'
-        UNION ALL SELECT head || left(last, -2) FROM w WHERE last ~ '(s|x|z|ch|sh|o)es$'
-        UNION ALL SELECT head || left(last, -1) FROM w WHERE last ~ '[^su]s$' AND length(last) > 2
-    ) variants
+LANGUAGE plpgsql IMMUTABLE STRICT PARALLEL SAFE ROWS 4 AS $$
+DECLARE
+    norm text := keqa.normalize_phrase(phrase);
+    head text;
+    last text;
+    found text[];
+BEGIN
+    IF norm IS NULL THEN
+        RETURN;
+    END IF;
+    head := coalesce(substring(norm FROM '^(.* )[^ ]+$'), '');
+    last := substring(norm FROM '([^ ]+)$');
+    found := ARRAY[norm, head || CASE last
+        WHEN 'knives' THEN 'knife' WHEN 'wives' THEN 'wife' WHEN 'lives' THEN 'life' WHEN 'leaves' THEN 'leaf'
+        WHEN 'loaves' THEN 'loaf' WHEN 'shelves' THEN 'shelf' WHEN 'halves' THEN 'half' WHEN 'wolves' THEN 'wolf'
+        WHEN 'men' THEN 'man' WHEN 'women' THEN 'woman' WHEN 'children' THEN 'child' WHEN 'feet' THEN 'foot'
+        WHEN 'teeth' THEN 'tooth' WHEN 'geese' THEN 'goose' WHEN 'mice' THEN 'mouse' WHEN 'people' THEN 'person'
+        WHEN 'dice' THEN 'die' WHEN 'cacti' THEN 'cactus' WHEN 'fungi' THEN 'fungus' WHEN 'oxen' THEN 'ox' END];
+    IF last ~ '[^aeiou]ies$' THEN
+        found := found || (head || left(last, -3) || 'y');
+    END IF;
+    IF last ~ 'ves$' THEN
+        found := found || (head || left(last, -3) || 'f') || (head || left(last, -3) || 'fe');
+    END IF;
+    IF last ~ '(s|x|z|ch|sh|o)es$' THEN
+        found := found || (head || left(last, -2));
+    END IF;
+    IF last ~ '[^su]s$' AND length(last) > 2 THEN
+        found := found || (head || left(last, -1));
+    END IF;
+    RETURN QUERY SELECT DISTINCT v FROM unnest(found) AS v WHERE v IS NOT NULL ORDER BY v;
+END
 $$;
 
 -- Irregular inflections of the words of the phrases keqa links (kept clauses, their entities, the

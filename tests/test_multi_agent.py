@@ -154,7 +154,7 @@ def test_migration_0022_keeps_a_run_as_agent_0s_and_its_rollback_keeps_a_run_of_
                       frame.label_seam.tolist()))
         conn.commit()
         before = {t: conn.execute(sql).fetchall() for t, sql in tables.items()}
-    assert migrate.migrate(url) == ["0022_memory_agents"]
+    assert migrate.migrate(url, target="0022_memory_agents") == ["0022_memory_agents"]
     with psycopg.connect(url) as conn:
         after = {t: conn.execute(sql).fetchall() for t, sql in tables.items()}
         for t in tables:
@@ -186,7 +186,7 @@ def test_migration_0022_keeps_a_run_as_agent_0s_and_its_rollback_keeps_a_run_of_
         assert conn.execute("SELECT seq FROM keqa.memory_plans ORDER BY seq").fetchall() == [(0,), (1,), (2,), (3,)]
         assert store.get_run(conn, run_id).lost is None      # its steps account for its memory
         assert conn.execute("SELECT agent FROM keqa.memory_steps ORDER BY step").fetchall() == [(0,), (1,), (0,), (1,)]
-    assert migrate.migrate(url) == ["0022_memory_agents"]
+    assert migrate.migrate(url, target="0022_memory_agents") == ["0022_memory_agents"]
     with psycopg.connect(url) as conn:     # each step's segments its agent's again
         assert conn.execute("SELECT agent, step FROM keqa.memory_segments ORDER BY step").fetchall() == \
             [(0, 0), (1, 1), (0, 2), (1, 3)]
