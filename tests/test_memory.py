@@ -436,3 +436,53 @@ def test_eval_matches_the_scan_to_the_ground_truth(url, full):
     assert report["object_precision"] >= 0.8 and report["object_recall_visible"] >= 0.8, report
     assert 0 < report["relation_f1"] <= 1
     assert report["objects"]["truth_visible"] <= report["objects"]["truth"]
+
+
+# ---- migration 0024: voxels and labels without per-row foreign keys --------------------------------
+
+def _rows(conn, table: str, run_id: int) -> int:
+    return conn.execute(f"SELECT count(*) FROM keqa.{table} WHERE run_id = %s", (run_id,)).fetchone()[0]
+
+
+def test_a_deleted_run_takes_its_voxels_and_labels_and_a_frame_of_an_unknown_category_is_refused(url):
+    """Migration 0024 dropped the foreign keys a fold checked for every voxel and label row: a run's
+    voxels and labels still go with it, and a frame naming a category keqa does not have is refused
+    as it is written (the fold would have refused its labels)."""
+    from keqa.memory import store
+    from keqa.perception.fusion import Pose
+    from test_multi_agent import synthetic_frame
+
+    with psycopg.connect(url) as conn:
+        run = store.create_run(conn, ROOM, {"voxel": 0.05})
+        for step in range(store.FOLD_EVERY):      # one batch: folded by the step that ends it
+            store.write_frame(conn, run, step, Pose(1, 0.9, 1, 0, 0), synthetic_frame(0, step))
+        assert _rows(conn, "memory_frames", run.run_id) == 0
+        assert _rows(conn, "memory_voxels", run.run_id) > 1000 and _rows(conn, "memory_voxel_labels", run.run_id) > 100
+        conn.commit()
+        conn.execute("INSERT INTO keqa.memory_steps (room_id, run_id, step, agent, x, y, z, yaw, horizon, voxels) "
+                     "VALUES (%s, %s, %s, 0, 1, 0.9, 1, 0, 0, 0)", (ROOM, run.run_id, store.FOLD_EVERY))
+        with pytest.raises(psycopg.errors.ForeignKeyViolation, match="names the category 'Zorblax'"):
+            conn.execute("INSERT INTO keqa.memory_frames (room_id, run_id, agent, step, voxel_key, occupied, label_key, "
+                         "category, categories, score, x0, y0, z0, x1, y1, z1, seam) VALUES (%s, %s, 0, %s, '{1}', '{1}', "
+                         "'{1}', '{0}', '{Apple,Zorblax}', '{1}', '{0}', '{0}', '{0}', '{1}', '{1}', '{1}', '{0}')",
+                         (ROOM, run.run_id, store.FOLD_EVERY))
+        conn.rollback()
+        conn.execute("DELETE FROM keqa.memory_runs WHERE run_id = %s", (run.run_id,))
+        conn.commit()
+        assert _rows(conn, "memory_voxels", run.run_id) == 0 and _rows(conn, "memory_voxel_labels", run.run_id) == 0
+
+
+def test_migration_0024_rolls_back_to_the_foreign_keys_with_the_memory_kept(url, full):
+    run_id, memory = full
+    after = [s for s in migrate.steps() if s > "0023_keqa_extension_1_9"]
+    keys = ("SELECT count(*) FROM pg_constraint WHERE contype = 'f' "
+            "AND conrelid IN ('keqa.memory_voxels'::regclass, 'keqa.memory_voxel_labels'::regclass)")
+    with psycopg.connect(url) as conn:
+        assert conn.execute(keys).fetchone()[0] == 0
+    assert migrate.rollback(url, to="0023_keqa_extension_1_9") == after[::-1]
+    with psycopg.connect(url) as conn:
+        assert conn.execute(keys).fetchone()[0] == 3     # every row checked as they were added again
+        assert memory_of(conn, run_id) == memory
+    assert migrate.migrate(url) == after
+    with psycopg.connect(url) as conn:
+        assert memory_of(conn, run_id) == memory
