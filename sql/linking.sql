@@ -329,3 +329,72 @@ BEGIN
      ORDER BY 1;
 END
 $$;
+
+-- Linking once: what phrase_categories and curated_categories give the phrases the graph and the
+-- categories know, kept in keqa.linked_names and keqa.linked_clauses (migration 0025) so that a
+-- program reads one row where it linked anew. keqa.link_phrases() fills them after an import;
+-- migration 0025's triggers empty them whenever a table linking reads changes, and an empty or
+-- missing row links anew, with the same result. A name's categories never come from linking by
+-- meaning, and a kept clause's own phrase always finds its clause by words, so what is kept holds
+-- whatever embeddings the graph has.
+CREATE FUNCTION keqa.named_categories(phrase text) RETURNS text[]
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
+    SELECT coalesce(
+        (SELECT l.categories FROM keqa.linked_names l WHERE l.phrase_norm = (SELECT keqa.normalize_phrase($1))),
+        ARRAY(SELECT c.category FROM keqa.phrase_categories($1) c ORDER BY 1))
+$$;
+
+CREATE FUNCTION keqa.clause_categories(relation text, phrase text) RETURNS text[]
+LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
+    SELECT coalesce(
+        (SELECT l.categories FROM keqa.linked_clauses l
+          WHERE l.relation = $1 AND l.phrase_norm = (SELECT keqa.normalize_phrase($2))),
+        ARRAY(SELECT keqa.curated_categories($1, $2)))
+$$;
+
+-- The phrases kept: every kept clause's phrase under its relation's name (as programs write it:
+-- 'UsedFor'); as names, every category's forms, every reviewed IsA clause's phrase, every entity one
+-- IsA edge above a category's entity ("furniture"), and each of those with the plurals of its last
+-- word that phrase_variants reads back to it ("tables", "knives"). How many rows it wrote.
+CREATE FUNCTION keqa.link_phrases() RETURNS integer
+LANGUAGE plpgsql VOLATILE AS $$
+DECLARE
+    clauses integer;
+    names   integer;
+BEGIN
+    DELETE FROM keqa.linked_clauses;
+    DELETE FROM keqa.linked_names;
+    INSERT INTO keqa.linked_clauses (relation, phrase_norm, categories)
+    SELECT DISTINCT r.name, k.phrase_norm, ARRAY(SELECT keqa.curated_categories(r.name, k.phrase_norm))
+      FROM keqa.kg_curated_clauses k JOIN keqa.kg_relations r ON r.relation = k.relation
+     WHERE k.verdict = 'keep' AND k.phrase_norm IS NOT NULL;
+    GET DIAGNOSTICS clauses = ROW_COUNT;
+    INSERT INTO keqa.linked_names (phrase_norm, categories)
+    WITH singular AS (
+        SELECT f.form AS phrase FROM keqa.category_forms f
+        UNION
+        SELECT k.phrase_norm FROM keqa.kg_curated_clauses k WHERE k.verdict = 'keep' AND k.relation = '/r/IsA'
+        UNION
+        SELECT keqa.normalize_phrase(e.label)
+          FROM keqa.category_entities c
+          JOIN keqa.knowledge_graph_relations g ON g.entity1 = c.entity AND g.relation = '/r/IsA'
+          JOIN keqa.kg_entities e ON e.entity = g.entity2
+    ), split AS (
+        SELECT s.phrase, coalesce(substring(s.phrase FROM '^(.* )[^ ]+$'), '') AS head,
+               substring(s.phrase FROM '([^ ]+)$') AS last
+          FROM singular s WHERE s.phrase IS NOT NULL
+    ), said AS (
+        SELECT phrase FROM split
+        UNION
+        SELECT p.head || w.plural
+          FROM split p,
+               LATERAL (SELECT p.last || 's' UNION SELECT p.last || 'es' UNION SELECT left(p.last, -1) || 'ies'
+                        UNION SELECT left(p.last, -1) || 'ves' UNION SELECT left(p.last, -2) || 'ves'
+                        UNION SELECT i.key FROM jsonb_each_text(keqa.irregular_forms()) i WHERE i.value = p.last) w(plural)
+         WHERE p.phrase IN (SELECT keqa.phrase_variants(p.head || w.plural))
+    )
+    SELECT s.phrase, ARRAY(SELECT c.category FROM keqa.phrase_categories(s.phrase) c ORDER BY 1) FROM said s;
+    GET DIAGNOSTICS names = ROW_COUNT;
+    RETURN clauses + names;
+END
+$$;

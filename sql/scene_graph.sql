@@ -5,7 +5,8 @@
 -- and keqa.scene_graph_relations show that room's graph, so one program runs on any room.
 -- An object set is a sorted text[] of object ids. Phrases are as the question says them; the
 -- word-linking functions turn them into categories and entities, once per call: a phrase is linked
--- before the room's objects are read, never once per object. The functions that read tables keep
+-- before the room's objects are read, never once per object, and a phrase linked before is read
+-- back (keqa.named_categories, keqa.clause_categories). The functions that read tables keep
 -- generic plans (plan_cache_mode): each call brings new arrays and phrases, and planning the view
 -- anew for them cost several times what running it does.
 
@@ -15,7 +16,7 @@ CREATE FUNCTION keqa.objects_named(phrase text) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
-     WHERE o.category = ANY (ARRAY(SELECT c.category FROM keqa.phrase_categories($1) c))
+     WHERE o.category = ANY (keqa.named_categories($1))
 $$;
 
 -- Every object of the room ("objects near a sink" starts from all of them).
@@ -31,7 +32,7 @@ CREATE FUNCTION keqa.objects_with(relation text, phrase text, max_hops integer D
 LANGUAGE sql STABLE PARALLEL SAFE SET plan_cache_mode = force_generic_plan AS $$
     SELECT coalesce(array_agg(o.object_id ORDER BY o.object_id), '{}')
       FROM keqa.scene_graph_objects o
-     WHERE $3 >= 1 AND o.category IN (SELECT keqa.curated_categories($1, $2))
+     WHERE $3 >= 1 AND o.category = ANY (keqa.clause_categories($1, $2))
 $$;
 
 -- The objects of a set that stand in a scene relation (in, contain, on, holding, above, below,
@@ -65,12 +66,10 @@ $$;
 -- Category sets for plan programs, read against keqa.scene_priori_relations_joint.
 CREATE FUNCTION keqa.categories_named(phrase text) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
-    SELECT ARRAY(SELECT c.category FROM keqa.phrase_categories($1) c ORDER BY 1)
+    SELECT keqa.named_categories($1)
 $$;
 
 CREATE FUNCTION keqa.categories_with(relation text, phrase text, max_hops integer DEFAULT 1) RETURNS text[]
 LANGUAGE sql STABLE PARALLEL SAFE AS $$
-    SELECT coalesce(array_agg(c ORDER BY c), '{}')
-      FROM keqa.curated_categories($1, $2) c
-     WHERE $3 >= 1
+    SELECT CASE WHEN $3 >= 1 THEN keqa.clause_categories($1, $2) ELSE '{}' END
 $$;

@@ -441,9 +441,15 @@ def function_calls(conn, sql: str) -> dict[str, int]:
 
 def test_a_program_links_each_phrase_once_not_once_per_object(conn):
     """Issue 14.11: objects_named linked its phrase again for every object it read, and objects_with
-    looked its relation and the phrase's variants up several times."""
+    looked its relation and the phrase's variants up several times. Now a phrase the import linked
+    is read back and not linked at all; one with no kept row links once."""
     conn.execute("SELECT set_config('keqa.room', %s, true)", (ROOM,))
-    assert len(conn.execute("SELECT keqa.objects_named('cabinets')").fetchone()[0]) > 2
+    cabinets = conn.execute("SELECT keqa.objects_named('cabinets')").fetchone()[0]
+    assert len(cabinets) > 2
+    calls = function_calls(conn, "SELECT keqa.objects_named('cabinets'), keqa.objects_with('UsedFor', 'cut food')")
+    assert set(calls) == {"objects_named", "named_categories", "objects_with", "clause_categories"}, calls
+    conn.execute("DELETE FROM keqa.linked_names; DELETE FROM keqa.linked_clauses")   # rolled back after the test
+    assert conn.execute("SELECT keqa.objects_named('cabinets')").fetchone()[0] == cabinets
     calls = function_calls(conn, "SELECT keqa.objects_named('cabinets')")
     assert calls["word_to_scene_object_category"] == 1 and calls["phrase_variants"] == 1, calls
     calls = function_calls(conn, "SELECT keqa.objects_with('UsedFor', 'cut food')")

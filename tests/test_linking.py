@@ -174,3 +174,53 @@ def test_no_reading_is_offered_where_none_reads(room):
                          capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.startswith("error: keqa could not read the word 'florbs' of the question\n")
+
+
+# -- linking once (issue 14.11) ---------------------------------------------------------------------
+def test_every_kept_link_is_what_linking_anew_gives(conn):
+    """keqa.link_phrases keeps, for the graph's phrases, exactly what phrase_categories and
+    curated_categories give them: every row of a fill, checked."""
+    filled = conn.execute("SELECT keqa.link_phrases()").fetchone()[0]
+    assert filled == conn.execute("SELECT (SELECT count(*) FROM keqa.linked_names) + "
+                                  "(SELECT count(*) FROM keqa.linked_clauses)").fetchone()[0] > 2000
+    names = conn.execute("""SELECT l.phrase_norm FROM keqa.linked_names l
+                             WHERE l.categories IS DISTINCT FROM
+                                   ARRAY(SELECT c.category FROM keqa.phrase_categories(l.phrase_norm) c ORDER BY 1)""").fetchall()
+    clauses = conn.execute("""SELECT l.relation, l.phrase_norm FROM keqa.linked_clauses l
+                               WHERE l.categories IS DISTINCT FROM
+                                     ARRAY(SELECT keqa.curated_categories(l.relation, l.phrase_norm))""").fetchall()
+    assert names == [] and clauses == []
+    kept = dict(conn.execute("SELECT phrase_norm, categories FROM keqa.linked_names "
+                             "WHERE phrase_norm IN ('tables', 'knives', 'furniture')"))
+    assert kept["tables"] == sorted(TABLES) and kept["knives"] == ["Knife"] and "Sofa" in kept["furniture"]
+    assert conn.execute("SELECT categories FROM keqa.linked_clauses WHERE relation = 'UsedFor' "
+                        "AND phrase_norm = 'cut food'").fetchone() == (["ButterKnife", "Knife"],)
+    # every kept clause is kept, under its relation's name as programs write it
+    assert conn.execute("SELECT count(*) FROM keqa.linked_clauses").fetchone()[0] == conn.execute(
+        "SELECT count(DISTINCT (relation, phrase_norm)) FROM keqa.kg_curated_clauses WHERE verdict = 'keep'").fetchone()[0]
+
+
+def test_programs_read_the_kept_link_and_a_changed_graph_forgets_it(conn, room):
+    """A program's phrase is read from keqa.linked_names (a row changed here changes the answer), a
+    phrase with no row links anew, and any change to a table linking reads empties the kept rows
+    until keqa.link_phrases fills them again."""
+    conn.execute("SELECT set_config('keqa.room', %s, true)", (ROOM,))
+    tables = conn.execute("SELECT cardinality(keqa.objects_named('tables'))").fetchone()[0]
+    seats = conn.execute("SELECT keqa.objects_with('IsA', 'seat', 1)").fetchone()[0]
+    assert tables >= 3 and len(seats) >= 2
+    try:
+        conn.execute("UPDATE keqa.linked_names SET categories = '{Desk}' WHERE phrase_norm = 'tables'")
+        assert conn.execute("SELECT cardinality(keqa.objects_named('the tables'))").fetchone()[0] == \
+            conn.execute("SELECT cardinality(keqa.objects_named('desk'))").fetchone()[0] < tables
+        conn.execute("DELETE FROM keqa.linked_names WHERE phrase_norm = 'tables'")
+        assert conn.execute("SELECT cardinality(keqa.objects_named('tables'))").fetchone()[0] == tables
+        conn.execute("UPDATE keqa.category_forms SET kind = kind WHERE form = 'mug'")
+        assert conn.execute("SELECT (SELECT count(*) FROM keqa.linked_names) + (SELECT count(*) FROM keqa.linked_clauses)"
+                            ).fetchone()[0] == 0
+        assert conn.execute("SELECT cardinality(keqa.objects_named('tables'))").fetchone()[0] == tables
+        assert conn.execute("SELECT keqa.objects_with('IsA', 'seat', 1)").fetchone()[0] == seats
+        assert conn.execute("SELECT keqa.link_phrases()").fetchone()[0] > 2000
+        assert conn.execute("SELECT categories FROM keqa.linked_names WHERE phrase_norm = 'tables'").fetchone() == \
+            (sorted(TABLES),)
+    finally:
+        conn.rollback()

@@ -121,6 +121,8 @@ def stats(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
         table.add_row(f"curated: {key.replace('_', ' ')}", f"{c[key]:,}")
     for name, n in c["triplets_by_relation"].items():
         table.add_row(f"curated triplets {name}", f"{n:,}")
+    for key, n in s["linked"].items():
+        table.add_row(f"linked once: {key}", f"{n:,}")
     console.print(table)
     if s["edges"] == 0:
         console.print("the graph is empty: run `keqa kg import`")

@@ -219,7 +219,27 @@ def load(conn, clauses: list[Clause] | None = None) -> dict:
                CASE WHEN c.category = ANY(k.proposed_categories) THEN 'conceptnet' ELSE 'review' END
           FROM keqa.kg_curated_clauses k, unnest(k.categories) AS c(category)
          WHERE k.verdict = 'keep'""")
+    link_phrases(conn)
     return curated_counts(conn)
+
+
+def has_linked(conn) -> bool:
+    """Whether the schema keeps linked phrases (migration 0025)."""
+    return conn.execute("SELECT to_regclass('keqa.linked_names') IS NOT NULL").fetchone()[0]
+
+
+def link_phrases(conn) -> int | None:
+    """Keep what the graph's phrases link to (keqa.link_phrases): how many rows; None where the
+    schema is older and keeps none."""
+    return conn.execute("SELECT keqa.link_phrases()").fetchone()[0] if has_linked(conn) else None
+
+
+def linked_counts(conn) -> dict:
+    """How many names and clauses are kept linked (0 after a change to the graph, until an import)."""
+    if not has_linked(conn):
+        return {}
+    return {"names": conn.execute("SELECT count(*) FROM keqa.linked_names").fetchone()[0],
+            "clauses": conn.execute("SELECT count(*) FROM keqa.linked_clauses").fetchone()[0]}
 
 
 def has_tables(conn) -> bool:

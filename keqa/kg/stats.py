@@ -36,4 +36,5 @@ def graph_stats(conn) -> dict:
             "SELECT hops, count(*) FROM keqa.category_isa_closure GROUP BY 1 ORDER BY 1")},
     }
     stats["curated"] = curate.curated_counts(conn) if curate.has_tables(conn) else {}
+    stats["linked"] = curate.linked_counts(conn)
     return stats
