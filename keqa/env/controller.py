@@ -59,16 +59,21 @@ def agent_body(position, floor_y: float, camera_height: float) -> np.ndarray:
 
 def _ray_boxes(origin: np.ndarray, rays: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """(n,) the least t > 0 at which ``origin`` + t * ray enters one of ``boxes`` (k, 2, 3); inf where
-    none (a box the origin is inside is not seen)."""
+    none (a box the origin is inside is not seen). The slab test an axis at a time on contiguous
+    columns: fmax / fmin skip the NaN of a ray parallel to a slab through its face, as nanmax would."""
     best = np.full(len(rays), np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inverse = 1.0 / rays
+        inverse = np.ascontiguousarray((1.0 / rays).T)
         for lo, hi in boxes:
             if ((origin > lo) & (origin < hi)).all():
                 continue
-            a, b = (lo - origin) * inverse, (hi - origin) * inverse
-            near = np.nanmax(np.minimum(a, b), axis=1)
-            far = np.nanmin(np.maximum(a, b), axis=1)
+            near = far = None
+            for axis in range(3):
+                a = (lo[axis] - origin[axis]) * inverse[axis]
+                b = (hi[axis] - origin[axis]) * inverse[axis]
+                enter, leave = np.minimum(a, b), np.maximum(a, b)
+                near = enter if near is None else np.fmax(near, enter)
+                far = leave if far is None else np.fmin(far, leave)
             hit = (far >= near) & (near > 0)
             best = np.where(hit & (near < best), near, best)
     return best
