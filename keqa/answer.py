@@ -75,12 +75,15 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
                        perception: str = "gt", max_steps: int | None = None, seed: int = 0,
                        evaluation: str | None = None, question_id: str | None = None,
                        perception_flags: dict | None = None, reuse_scan: bool = False,
-                       extend: int | None = None, agents: int = 1) -> dict:
+                       extend: int | None = None, agents: int = 1, reuse_episode: bool = False) -> dict:
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
     ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception stands in
     (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
     instead of a new one (the question after another, in the same room). ``agents``: how many agents
-    explore the new run together (keqa.agent.explore); the episode's path is the longest agent's."""
+    explore the new run together (keqa.agent.explore); the episode's path is the longest agent's.
+    ``reuse_episode``: one agent's episode of this question recorded by another evaluation with the same
+    programs, policy, perception, seed and budget, on a run nothing explored further, stands in (a
+    seeded episode is the same episode again): its run, path, frames and wall time, answered again."""
     from keqa import agent
 
     if policy not in POLICY_NAMES:
@@ -96,7 +99,12 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     started = time.perf_counter()
     triplets = plan_triplets(conn, programs.plan_sql, room) if policy != "full" else []
     reused = _finished_scan(conn, room, perception, perception_flags) if policy == "full" and reuse_scan else None
-    if reused is not None:
+    again = (_recorded_episode(conn, room, question_id, programs, policy, perception, perception_flags, seed,
+                               max_steps)
+             if reuse_episode and agents == 1 and extend is None and question_id is not None else None)
+    if again is not None:
+        episode, wall_then, _ = again
+    elif reused is not None:
         # the full scan does not depend on the question: a finished one of the room is the same episode
         moves = agent.walked(conn, reused)
         episode = agent.Episode(reused, "scanned", reused.steps, moves, moves * agent.GRID, 0.0, [], {})
@@ -110,10 +118,12 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     except KeqaError as err:
         error = str(err)
     conn.rollback()
-    wall = time.perf_counter() - started
+    wall = time.perf_counter() - started if again is None else wall_then
     settings = {"perception": perception, "flags": perception_flags or {}, "seed": seed, "max_steps": max_steps,
                 "voxel": episode.run.voxel, "policy": episode.run.settings.get("policy_settings", {}),
                 "triplets": len(triplets), "reused_run": reused is not None, "extended_run": extend}
+    if again is not None:
+        settings["reused_episode"] = again[2]
     with conn.transaction():
         episode_id = conn.execute(
             """INSERT INTO keqa.episodes (evaluation, room_id, run_id, question_id, question, answer_sql, plan_sql,
@@ -131,6 +141,36 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
             "path_m": episode.path_m, "wall_s": round(wall, 2), "decision_s": episode.decisions,
             "agents": len(episode.agent_paths_m), "agent_paths_m": episode.agent_paths_m,
             "objects": episode.built.get("objects")}
+
+
+def _recorded_episode(conn, room: str, question_id: str, programs: Programs, policy: str, perception: str,
+                      flags: dict | None, seed: int, max_steps: int | None):
+    """(Episode, wall seconds, episode id) of the first recorded one-agent episode of the question with these
+    programs and settings, itself run (not reused), on a finished run that holds exactly its frames; or None."""
+    from keqa import agent
+    from keqa.memory import store
+
+    row = conn.execute(
+        """SELECT e.episode_id, e.run_id, e.stop_reason, e.frames, e.moves, e.path_m, e.wall_s, e.decisions
+             FROM keqa.episodes e JOIN keqa.memory_runs r USING (room_id, run_id)
+            WHERE e.room_id = %s AND e.question_id = %s AND e.policy = %s AND e.agents = 1
+              AND e.answer_sql = %s AND e.plan_sql IS NOT DISTINCT FROM %s
+              AND e.settings->>'perception' = %s AND coalesce(e.settings->'flags', '{}') = %s::jsonb
+              AND (e.settings->'seed')::bigint = %s
+              AND e.settings->'max_steps' = coalesce(to_jsonb(%s::integer), 'null'::jsonb)
+              AND NOT (e.settings ? 'reused_episode') AND NOT coalesce((e.settings->>'reused_run')::boolean, false)
+              AND e.settings->'extended_run' = 'null'::jsonb
+              AND r.status = 'done' AND e.frames = (SELECT count(*) FROM keqa.memory_steps s
+                                                     WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
+            ORDER BY e.episode_id LIMIT 1""",
+        (room, question_id, policy, programs.answer_sql, programs.plan_sql, perception, json.dumps(flags or {}),
+         seed, max_steps)).fetchone()
+    conn.commit()
+    if row is None:
+        return None
+    episode_id, run_id, stop_reason, frames, moves, path_m, wall_s, decisions = row
+    run = store.get_run(conn, run_id)
+    return agent.Episode(run, stop_reason, frames, moves, path_m, 0.0, list(decisions), {}), wall_s, episode_id
 
 
 def _finished_scan(conn, room: str, perception: str, flags: dict | None):

@@ -347,3 +347,30 @@ def test_eval_agents_records_resumes_and_scores_against_one_agent(url):
     assert list(report["settings"]) == ["1", "2"] and report["settings"]["1"]["accuracy_vs_one"] == 0.0
     again = subprocess.run(base, capture_output=True, text=True)       # nothing left to run: the same rows
     assert again.returncode == 0 and json.loads(again.stdout) == report
+
+
+def test_eval_agents_takes_one_agents_episode_recorded_with_the_same_settings(url):
+    """One agent's episode of a question that `keqa eval explore` recorded with the same programs,
+    policy, perception, seed and budget is the agents evaluation's one-agent row (the same run, path,
+    frames and wall time, answered again); another budget is a new episode."""
+    import subprocess
+
+    from conftest import KEQA
+    from keqa.dataset import generate as gen
+
+    load_rooms(url, [426], 1)
+    gen.generate("keqa", ["FloorPlan426_v0"], workers=1, seed=7, progress=False)
+    explored = subprocess.run([*KEQA, "eval", "explore", "--name", "reuse-gt", "--rooms", "1", "--policy", "mcts",
+                               "--subset", "keqa", "--max-steps", "11", "--json"], capture_output=True, text=True)
+    assert explored.returncode == 0, explored.stderr    # a budget no other test's episodes have
+    fields = "episode_id, run_id, question_id, answer, stop_reason, frames, moves, path_m, wall_s, decisions, settings"
+    for name, steps in (("reuse-agents", "11"), ("reuse-other", "10")):
+        ran = subprocess.run([*KEQA, "eval", "agents", "--name", name, "--rooms", "1", "--agents", "1",
+                              "--max-steps", steps, "--json"], capture_output=True, text=True)
+        assert ran.returncode == 0, ran.stderr
+    with psycopg.connect(url) as conn:
+        (mine,) = conn.execute(f"SELECT {fields} FROM keqa.episodes WHERE evaluation = 'reuse-gt'").fetchall()
+        (taken,) = conn.execute(f"SELECT {fields} FROM keqa.episodes WHERE evaluation = 'reuse-agents'").fetchall()
+        (other,) = conn.execute(f"SELECT {fields} FROM keqa.episodes WHERE evaluation = 'reuse-other'").fetchall()
+    assert taken[1:10] == mine[1:10] and taken[10]["reused_episode"] == mine[0]
+    assert other[1] != mine[1] and "reused_episode" not in other[10] and other[5] <= 10

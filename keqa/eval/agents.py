@@ -2,8 +2,9 @@
 
 Per test room (stratified by room type, as ``keqa eval explore`` takes them), the room's first
 question of a subset is explored for by 1, 2, ... agents together (keqa.agent.explore(agents=N)),
-each count a new memory run; the episode's path is the longest agent's (they move at the same time)
-and the row keeps every agent's. Episodes are rows of keqa.episodes under the evaluation's name as
+each count a new memory run (one agent's episode, where another evaluation recorded it with the same
+settings, is that one: keqa.answer.explore_and_answer's ``reuse_episode``); the episode's path is the
+longest agent's (they move at the same time) and the row keeps every agent's. Episodes are rows of keqa.episodes under the evaluation's name as
 they finish, one per (question, policy, agents): a stopped evaluation goes on with those not
 recorded, a finished one re-scores (``--score-only``).
 
@@ -87,7 +88,8 @@ def _rooms(conn, name, rooms, agents, subset, policy, perception, max_steps, see
                 if not take_one(limit, ran):
                     return ran
                 out = explore_and_answer(conn, room, q[1], Programs(q[2], q[3]), policy=policy, perception=perception,
-                                         max_steps=max_steps, seed=seed, evaluation=name, question_id=q[0], agents=n)
+                                         max_steps=max_steps, seed=seed, evaluation=name, question_id=q[0], agents=n,
+                                         reuse_episode=n == 1)
                 ran += 1
                 if progress is not None:
                     progress(room, n, out)
