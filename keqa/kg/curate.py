@@ -223,9 +223,13 @@ def load(conn, clauses: list[Clause] | None = None) -> dict:
     return curated_counts(conn)
 
 
+def _has_table(conn, name: str) -> bool:
+    return conn.execute("SELECT to_regclass(%s) IS NOT NULL", (f"keqa.{name}",)).fetchone()[0]
+
+
 def has_linked(conn) -> bool:
     """Whether the schema keeps linked phrases (migration 0025)."""
-    return conn.execute("SELECT to_regclass('keqa.linked_names') IS NOT NULL").fetchone()[0]
+    return _has_table(conn, "linked_names")
 
 
 def link_phrases(conn) -> int | None:
@@ -244,7 +248,7 @@ def linked_counts(conn) -> dict:
 
 def has_tables(conn) -> bool:
     """Whether the schema has the curated graph (migration 0013): an import at an older step has none."""
-    return conn.execute("SELECT to_regclass('keqa.kg_curated_clauses') IS NOT NULL").fetchone()[0]
+    return _has_table(conn, "kg_curated_clauses")
 
 
 def has_lemma_keys(conn) -> bool:
