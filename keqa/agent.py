@@ -811,7 +811,8 @@ def replay(conn, run: store.Run):
 
 def walked(conn, run: store.Run) -> int:
     """Grid moves the run's agent walked: its stored steps' positions joined by shortest grid paths (for a run
-    whose episode was not timed here, a finished full scan reused)."""
+    whose episode was not recorded: a finished ``keqa scan``). It leaves out the walks back to close what
+    was opened (the loop closes from where it opened; whether an opening held is not stored)."""
     from keqa.env import make_controller
 
     plan = [s for _, s in _planned(conn, run)]

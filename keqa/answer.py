@@ -106,7 +106,7 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
         episode, wall_then, _ = again
     elif reused is not None:
         # the full scan does not depend on the question: a finished one of the room is the same episode
-        moves = agent.walked(conn, reused)
+        moves = _scan_moves(conn, reused)
         episode = agent.Episode(reused, "scanned", reused.steps, moves, moves * agent.GRID, 0.0, [], {})
     else:
         episode = agent.explore(conn, room, make_policy(policy, triplets), perception=perception,
@@ -171,6 +171,19 @@ def _recorded_episode(conn, room: str, question_id: str, programs: Programs, pol
     episode_id, run_id, stop_reason, frames, moves, path_m, wall_s, decisions = row
     run = store.get_run(conn, run_id)
     return agent.Episode(run, stop_reason, frames, moves, path_m, 0.0, list(decisions), {}), wall_s, episode_id
+
+
+def _scan_moves(conn, run) -> int:
+    """Grid moves of a finished full scan: as the episode that scanned it walked them, else (a run of
+    ``keqa scan``) from its steps."""
+    from keqa import agent
+
+    row = conn.execute(
+        """SELECT moves FROM keqa.episodes WHERE room_id = %s AND run_id = %s AND stop_reason = 'scanned'
+              AND NOT coalesce((settings->>'reused_run')::boolean, false) ORDER BY episode_id LIMIT 1""",
+        (run.room_id, run.run_id)).fetchone()
+    conn.commit()
+    return row[0] if row is not None else agent.walked(conn, run)
 
 
 def _finished_scan(conn, room: str, perception: str, flags: dict | None):

@@ -345,6 +345,25 @@ def test_eval_explore_workers_side_by_side_run_each_episode_once(url):
     assert rows == [("frontier", 1), ("greedy", 1)]
 
 
+def test_a_reused_full_scan_has_the_path_its_episode_walked(url):
+    """The full scan does not depend on the question: another evaluation's full scan of the room reuses a
+    finished one, and its path is the one the scanning episode walked (with the walks back to close what
+    it opened), not one recomputed from the steps."""
+    from keqa.dataset import generate as gen
+
+    gen.generate("keqa", [TEST_ROOM], workers=1, seed=7, progress=False)
+    for name in ("scan-a", "scan-b"):
+        done = subprocess.run([*KEQA, "eval", "explore", "--name", name, "--rooms", "1", "--subset", "keqa",
+                               "--policy", "full", "--json"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    with psycopg.connect(url) as conn:
+        (reused,) = conn.execute("SELECT run_id, moves, path_m, frames, settings FROM keqa.episodes "
+                                 "WHERE evaluation = 'scan-b'").fetchall()
+        scanned = conn.execute("SELECT run_id, moves, path_m, frames FROM keqa.episodes WHERE run_id = %s "
+                               "AND NOT (settings->>'reused_run')::boolean", (reused[0],)).fetchall()
+    assert reused[4]["reused_run"] and scanned and reused[:4] == scanned[0] and reused[1] > 0
+
+
 SECOND_TEST_ROOM = "FloorPlan429_v0"     # another test bathroom (tests/test_fuzz.py loads it too)
 
 
