@@ -124,6 +124,21 @@ def test_a_phrase_with_nothing_close_enough_links_to_nothing(conn, needs_vector)
         assert nearest is not None and nearest < found["meaning_floor"]   # it was tried, and fell short
 
 
+def test_the_phrases_a_program_quotes_are_kept_up_to_a_bound(conn, needs_vector, monkeypatch):
+    """What prepare() learnt of a quoted phrase is kept for the next program, the oldest forgotten past
+    ASKED_KEPT (a resident keqa serve hears phrases without end), and a forgotten one is learnt again."""
+    monkeypatch.setattr(meaning, "_asked", {})
+    monkeypatch.setattr(meaning, "ASKED_KEPT", 2)
+    program = "SELECT keqa.objects_with('UsedFor', '{}')"
+    first = meaning.prepare(conn, program.format("chopping veggies"))
+    assert list(first) == [conn.execute("SELECT keqa.normalize_phrase('chopping veggies')").fetchone()[0]]
+    for phrase in ("cutting bread", "drying the body", "storing food"):
+        meaning.prepare(conn, program.format(phrase))
+        assert len(meaning._asked) <= 2
+    assert all(q[2] != "chopping veggies" for q in meaning._asked)
+    assert meaning.prepare(conn, program.format("chopping veggies")) == first
+
+
 def test_linking_by_meaning_is_deterministic(conn, needs_vector):
     phrase = "chopping veggies"
     norm = conn.execute("SELECT keqa.normalize_phrase(%s)", (phrase,)).fetchone()[0]

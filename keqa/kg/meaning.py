@@ -27,8 +27,10 @@ BATCH = 64
 # The phrases an answer or plan program quotes: (relation, or '' for an object's name, phrase).
 _QUOTED = re.compile(r"keqa\.(?:objects|categories)_(?:named\(|with\('([A-Za-z]+)', )'((?:[^']|'')*)'")
 
-# (database, relation, phrase) -> (normalized phrase, its embedding), or None where words link it
+# (database, relation, phrase) -> (normalized phrase, its embedding), or None where words link it; the
+# oldest forgotten past ASKED_KEPT (a resident `keqa serve` hears phrases without end)
 _asked: dict[tuple[str, str | None, str], tuple[str, str] | None] = {}
+ASKED_KEPT = 8192
 
 
 @lru_cache(maxsize=1)
@@ -122,6 +124,8 @@ def prepare(conn, sql: str) -> dict[str, str]:
             unlinked = set(_unlinked(own, todo)) if available(own) else set()
             if unlinked:
                 embed_graph(own)
+            for _ in range(len(_asked) + len(todo) - ASKED_KEPT):
+                del _asked[next(iter(_asked))]
             for q in todo:
                 _asked[(key, *q)] = embed_asked(own, q[1]) if q in unlinked else None
         except (psycopg.Error, ValueError):     # a phrase PostgreSQL cannot take (a NUL byte) links nowhere
