@@ -23,7 +23,7 @@ import numpy as np
 from keqa.agent import MAX_AGENTS
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
 from keqa.errors import BadInput
-from keqa.eval.explore import _number, claimed, episode_line, side_by_side, take_one, wilson
+from keqa.eval.explore import _number, claimed, episode_line, episode_printer, run_rooms, take_one, wilson
 from keqa.eval.memory import test_rooms
 from keqa.eval.turns import _speed_up, room_questions
 
@@ -56,9 +56,7 @@ def run(conn, name: str, rooms: int = 20, agents: tuple[int, ...] = SETTINGS, su
     if policy not in POLICY_NAMES or policy == "full":
         raise BadInput(f"several agents explore with a planner, not {policy!r}", hint="--policy mcts, greedy or frontier")
     args = (name, rooms, agents, subset, policy, perception, max_steps, seed)
-    if (workers or 1) > 1:
-        return side_by_side(workers, limit, _rooms, (*args, progress is not None))
-    return _rooms(conn, *args, progress, limit)
+    return run_rooms(conn, _rooms, args, workers, limit, progress)
 
 
 def line(room: str, n: int, out: dict) -> str:
@@ -68,10 +66,7 @@ def line(room: str, n: int, out: dict) -> str:
 def _rooms(conn, name, rooms, agents, subset, policy, perception, max_steps, seed, progress, limit=None) -> int:
     """The rooms no other process holds, each claimed while its episodes run. ``progress``: a callback,
     or True (a worker process: print each episode's line)."""
-    if progress is True:
-        progress = lambda *a: print(line(*a), flush=True)  # noqa: E731
-    elif progress is False:
-        progress = None
+    progress = episode_printer(progress, line)
     ran = 0
     for room in test_rooms(conn, rooms):
         qs = room_questions(conn, room, subset, 1)

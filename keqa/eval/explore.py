@@ -156,6 +156,22 @@ def _work_printing(conn, name, todo, perception, max_steps, seed, verbose) -> in
     return _work(conn, name, todo, perception, max_steps, seed, progress, None)
 
 
+def run_rooms(conn, rooms_of, args: tuple, workers: int | None, limit: int | None, progress) -> int:
+    """``rooms_of(conn, *args, progress, limit)`` here, or in ``workers`` processes side by side, each
+    claiming the rooms it runs (a worker prints each episode's line where ``progress`` was given)."""
+    if (workers or 1) > 1:
+        return side_by_side(workers, limit, rooms_of, (*args, progress is not None))
+    return rooms_of(conn, *args, progress, limit)
+
+
+def episode_printer(progress, line):
+    """A rooms function's ``progress``: a callback stays; True (a worker process) prints each episode's
+    ``line(...)``; False is none."""
+    if progress is True:
+        return lambda *a: print(line(*a), flush=True)
+    return None if progress is False else progress
+
+
 @contextmanager
 def claimed(conn, what: str):
     """Whether this session holds the lock of ``what`` (a room of an evaluation, say) for the block:

@@ -23,7 +23,7 @@ import numpy as np
 
 from keqa.answer import POLICY_NAMES, Programs, explore_and_answer, same
 from keqa.errors import BadInput
-from keqa.eval.explore import claimed, episode_line, path_ratio, side_by_side, take_one, wilson
+from keqa.eval.explore import claimed, episode_line, episode_printer, path_ratio, run_rooms, take_one, wilson
 from keqa.eval.memory import test_rooms
 
 SETTINGS = (1, 2, 3, 4, 5, 10)
@@ -56,9 +56,7 @@ def run(conn, name: str, rooms: int = 20, turns: int = 10, subset: str = "keqa",
     if turns < 1:
         raise BadInput("--turns is at least 1")
     args = (name, rooms, turns, subset, policy, perception, max_steps, seed)
-    if (workers or 1) > 1:
-        return side_by_side(workers, limit, _rooms, (*args, progress is not None))
-    return _rooms(conn, *args, progress, limit)
+    return run_rooms(conn, _rooms, args, workers, limit, progress)
 
 
 def line(room: str, turn: int, total: int, out: dict) -> str:
@@ -68,10 +66,7 @@ def line(room: str, turn: int, total: int, out: dict) -> str:
 def _rooms(conn, name, rooms, turns, subset, policy, perception, max_steps, seed, progress, limit=None) -> int:
     """The rooms no other process holds, each claimed while its turns run. ``progress``: a callback, or
     True (a worker process: print each episode's line)."""
-    if progress is True:
-        progress = lambda *a: print(line(*a), flush=True)  # noqa: E731
-    elif progress is False:
-        progress = None
+    progress = episode_printer(progress, line)
     ran = 0
     for room in test_rooms(conn, rooms):
         with claimed(conn, f"{name}/{room}") as mine:
