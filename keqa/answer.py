@@ -77,8 +77,8 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
                        perception_flags: dict | None = None, reuse_scan: bool = False,
                        extend: int | None = None, agents: int = 1, reuse_episode: bool = False) -> dict:
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
-    ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception stands in
-    (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
+    ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception, within
+    the budget, stands in (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
     instead of a new one (the question after another, in the same room). ``agents``: how many agents
     explore the new run together (keqa.agent.explore); the episode's path is the longest agent's.
     ``reuse_episode``: one agent's episode of this question recorded by another evaluation with the same
@@ -99,6 +99,8 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     started = time.perf_counter()
     triplets = plan_triplets(conn, programs.plan_sql, room) if policy != "full" else []
     reused = _finished_scan(conn, room, perception, perception_flags) if policy == "full" and reuse_scan else None
+    if reused is not None and max_steps is not None and reused.steps > max_steps:
+        reused = None       # a scan past the budget is no scan within it: this one is run
     again = (_recorded_episode(conn, room, question_id, programs, policy, perception, perception_flags, seed,
                                max_steps)
              if reuse_episode and agents == 1 and extend is None and question_id is not None else None)
