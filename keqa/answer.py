@@ -78,8 +78,8 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
                        extend: int | None = None, agents: int = 1, reuse_episode: bool = False) -> dict:
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
     ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception, within
-    the budget, stands in (its wall time is then not measured: 0). ``extend``: explore the finished run ``extend`` further
-    instead of a new one (the question after another, in the same room). ``agents``: how many agents
+    the budget, stands in (its wall time is then not measured: 0). ``extend``: explore the finished run
+    ``extend`` further instead of a new one (the question after another, in the same room). ``agents``: how many agents
     explore the new run together (keqa.agent.explore); the episode's path is the longest agent's.
     ``reuse_episode``: one agent's episode of this question recorded by another evaluation with the same
     programs, policy, perception, seed and budget, on a run nothing explored further, stands in (a
@@ -98,9 +98,8 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
                        hint="--policy mcts, greedy or frontier")
     started = time.perf_counter()
     triplets = plan_triplets(conn, programs.plan_sql, room) if policy != "full" else []
-    reused = _finished_scan(conn, room, perception, perception_flags) if policy == "full" and reuse_scan else None
-    if reused is not None and max_steps is not None and reused.steps > max_steps:
-        reused = None       # a scan past the budget is no scan within it: this one is run
+    reused = (_finished_scan(conn, room, perception, perception_flags, max_steps)
+              if policy == "full" and reuse_scan else None)
     again = (_recorded_episode(conn, room, question_id, programs, policy, perception, perception_flags, seed,
                                max_steps)
              if reuse_episode and agents == 1 and extend is None and question_id is not None else None)
@@ -145,6 +144,10 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
             "objects": episode.built.get("objects")}
 
 
+# an episode (alias e) that explored its run itself, not one that took a finished full scan's
+_RAN_ITS_RUN = "NOT coalesce((e.settings->>'reused_run')::boolean, false)"
+
+
 def _recorded_episode(conn, room: str, question_id: str, programs: Programs, policy: str, perception: str,
                       flags: dict | None, seed: int, max_steps: int | None):
     """(Episode, wall seconds, episode id) of the first recorded one-agent episode of the question with these
@@ -160,7 +163,7 @@ def _recorded_episode(conn, room: str, question_id: str, programs: Programs, pol
               AND e.settings->>'perception' = %s AND coalesce(e.settings->'flags', '{}') = %s::jsonb
               AND (e.settings->'seed')::bigint = %s
               AND e.settings->'max_steps' = coalesce(to_jsonb(%s::integer), 'null'::jsonb)
-              AND NOT (e.settings ? 'reused_episode') AND NOT coalesce((e.settings->>'reused_run')::boolean, false)
+              AND NOT (e.settings ? 'reused_episode') AND """ + _RAN_ITS_RUN + """
               AND e.settings->'extended_run' = 'null'::jsonb
               AND r.status = 'done' AND e.frames = (SELECT count(*) FROM keqa.memory_steps s
                                                      WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
@@ -181,14 +184,15 @@ def _scan_moves(conn, run) -> int:
     from keqa import agent
 
     row = conn.execute(
-        """SELECT moves FROM keqa.episodes WHERE room_id = %s AND run_id = %s AND stop_reason = 'scanned'
-              AND NOT coalesce((settings->>'reused_run')::boolean, false) ORDER BY episode_id LIMIT 1""",
+        """SELECT e.moves FROM keqa.episodes e WHERE e.room_id = %s AND e.run_id = %s AND e.stop_reason = 'scanned'
+              AND """ + _RAN_ITS_RUN + " ORDER BY e.episode_id LIMIT 1",
         (run.room_id, run.run_id)).fetchone()
     conn.commit()
     return row[0] if row is not None else agent.walked(conn, run)
 
 
-def _finished_scan(conn, room: str, perception: str, flags: dict | None):
+def _finished_scan(conn, room: str, perception: str, flags: dict | None, max_steps: int | None):
+    """The newest finished full scan of the room with this perception, within ``max_steps`` frames; or None."""
     from keqa.memory import store
 
     row = conn.execute(
@@ -199,6 +203,9 @@ def _finished_scan(conn, room: str, perception: str, flags: dict | None):
               AND r.settings->'perception'->>'mode' = %s
               AND coalesce(r.settings->'perception'->'flags', '{}') = %s::jsonb
               AND EXISTS (SELECT 1 FROM keqa.memory_plans p WHERE p.room_id = r.room_id AND p.run_id = r.run_id)
-            ORDER BY r.run_id DESC LIMIT 1""", (room, perception, json.dumps(flags or {}))).fetchone()
+              AND (%s::integer IS NULL OR (SELECT count(*) FROM keqa.memory_steps s
+                                            WHERE s.room_id = r.room_id AND s.run_id = r.run_id) <= %s)
+            ORDER BY r.run_id DESC LIMIT 1""",
+        (room, perception, json.dumps(flags or {}), max_steps, max_steps)).fetchone()
     conn.commit()
     return None if row is None else store.get_run(conn, row[0])

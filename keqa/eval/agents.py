@@ -4,9 +4,9 @@ Per test room (stratified by room type, as ``keqa eval explore`` takes them), th
 question of a subset is explored for by 1, 2, ... agents together (keqa.agent.explore(agents=N)),
 each count a new memory run (one agent's episode, where another evaluation recorded it with the same
 settings, is that one: keqa.answer.explore_and_answer's ``reuse_episode``); the episode's path is the
-longest agent's (they move at the same time) and the row keeps every agent's. Episodes are rows of keqa.episodes under the evaluation's name as
-they finish, one per (question, policy, agents): a stopped evaluation goes on with those not
-recorded, a finished one re-scores (``--score-only``).
+longest agent's (they move at the same time) and the row keeps every agent's. Episodes are rows of
+keqa.episodes under the evaluation's name as they finish, one per (question, policy, agents): a
+stopped evaluation goes on with those not recorded, a finished one re-scores (``--score-only``).
 
 Scoring reads the rows. Per number of agents N, on the rooms with both N agents and one recorded:
 the accuracy (95% Wilson interval), its difference from one agent's, the mean longest path, and the
