@@ -185,11 +185,15 @@ def test_a_tiny_training_run_writes_a_loadable_checkpoint(url, tmp_path):
 
 
 def test_eval_on_test_rooms_scores_gt_perfectly_and_noise_less(url):
+    import torch
+
     from keqa.eval.segmentation import evaluate
 
     with psycopg.connect(url) as conn:
-        report = evaluate(conn, rooms=1, per_room=2, modes={"gt": {}, "noisy": {}}, progress=False)
+        threads = torch.get_num_threads()
+        report = evaluate(conn, rooms=1, per_room=2, modes={"gt": {}, "noisy": {}}, progress=False, threads=1)
     assert report["frames"] == 2 and report["split"] == "test"
+    assert report["threads"] == 1 and torch.get_num_threads() == threads     # timed on one, then restored
     gt, noisy = report["modes"]["gt"], report["modes"]["noisy"]
     assert gt["miou"] == 100.0 and gt["pixel_accuracy"] == 100.0
     assert set(gt["iou"]) == set(report["pixel_share"])

@@ -383,6 +383,8 @@ def segmentation(
     rooms: int = typer.Option(40, "--rooms", min=1, help="Test rooms to render frames from (8 views each)."),
     seed: int = typer.Option(0, "--seed", help="Seeds the rooms, poses and lighting."),
     top: int = typer.Option(20, "--top", min=1, help="Categories to list, most frequent first."),
+    threads: int = typer.Option(None, "--threads", min=1, help="Torch threads while perceiving, as timed "
+                                "(1: one CPU core; default: torch's)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON (every category)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
@@ -390,7 +392,7 @@ def segmentation(
     from keqa.eval.segmentation import evaluate
 
     with connect() as conn:
-        report = evaluate(conn, rooms=rooms, seed=seed, progress=not quiet and not as_json)
+        report = evaluate(conn, rooms=rooms, seed=seed, progress=not quiet and not as_json, threads=threads)
     if as_json:
         print(json.dumps(report, indent=2))
         return
@@ -410,4 +412,7 @@ def segmentation(
     table.add_row("pixel accuracy (all / object pixels)", "",
                   *(f"{report['modes'][m]['pixel_accuracy']:.1f} / {report['modes'][m]['object_pixel_accuracy']:.1f}"
                     for m in modes))
+    table.add_row(f"ms a frame (median, {report['threads']} thread" + ("s" * (report["threads"] != 1)) + ")", "",
+                  *("–" if report["modes"][m]["ms_per_frame_median"] is None
+                    else f"{report['modes'][m]['ms_per_frame_median']:.1f}" for m in modes))
     console.print(table)

@@ -1,13 +1,14 @@
 """Measuring the perception modes against the simulator's segmentation, on test rooms.
 
-    keqa eval segmentation [--rooms N] [--json]
+    keqa eval segmentation [--rooms N] [--threads N] [--json]
 
 Frames are rendered from rooms of the test FloorPlans (26-30 of each room type, which training
 never sees), ``per_room`` seeded poses each (``keqa.perception.frames.views``), at ai2thor's
 default 300 x 300. The reference is the gt mode's labels. Per mode: the IoU of every category that
 appears in the reference, their mean (mIoU; background excluded, reported beside it), and pixel
 accuracy over all pixels and over object pixels. A pixel a mode leaves unlabelled (-1) counts as
-background. The learned mode is given only the frame and the depth image.
+background. The learned mode is given only the frame and the depth image. Each mode's median
+milliseconds a frame are timed on the threads torch has (``threads``: one for "one CPU core").
 """
 
 from __future__ import annotations
@@ -49,8 +50,23 @@ def _scores(confusion: np.ndarray) -> dict:
 
 
 def evaluate(conn, rooms: int = DEFAULT_ROOMS, per_room: int = PER_ROOM, seed: int = 0,
-             modes: dict | None = None, progress: bool = True) -> dict:
-    """The report: frames, rooms, per-category pixel shares and, per mode, its scores."""
+             modes: dict | None = None, progress: bool = True, threads: int | None = None) -> dict:
+    """The report: frames, rooms, per-category pixel shares and, per mode, its scores. ``threads``:
+    torch's intra-op threads while perceiving (default: as torch has them; restored after)."""
+    import torch
+
+    before = torch.get_num_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
+    try:
+        report = _measure(conn, rooms, per_room, seed, modes, progress)
+        report["threads"] = torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
+    return report
+
+
+def _measure(conn, rooms: int, per_room: int, seed: int, modes: dict | None, progress: bool) -> dict:
     modes = modes if modes is not None else {"learned": {}, "noisy": {}}
     perceivers = {name: make_perception(name, **flags) for name, flags in modes.items()}
     chosen = choose_rooms(conn, "test", rooms, seed)
