@@ -79,8 +79,9 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
     """Explore ``room`` for the question with ``policy``, answer on the memory, record the episode; its row.
     ``reuse_scan``: for the full scan, a finished full scan of the room with the same perception, within
     the budget, stands in (its wall time is then not measured: 0). ``extend``: explore the finished run
-    ``extend`` further instead of a new one (the question after another, in the same room). ``agents``: how many agents
-    explore the new run together (keqa.agent.explore); the episode's path is the longest agent's.
+    ``extend`` further instead of a new one (the question after another, in the same room).
+    ``agents``: how many agents explore the new run together (keqa.agent.explore); the episode's path
+    is the longest agent's.
     ``reuse_episode``: one agent's episode of this question recorded by another evaluation with the same
     programs, policy, perception, seed and budget, on a run nothing explored further, stands in (a
     seeded episode is the same episode again): its run, path, frames and wall time, answered again."""
