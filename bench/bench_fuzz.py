@@ -7,8 +7,8 @@ in batches, then the word check, the safe executor and the answer's text); the r
 programs through the safe executor, and a share of those with its check bypassed (straight into the
 sandbox). A failure is any error that is not one of keqa's (what the CLI would print as a traceback),
 a statement of the sandbox still running once the executor returned, a call that took longer than its
-timeout plus a second, or a write (the row counts of keqa's tables, its relations and the roles,
-compared every 10,000 cases and at the end). Prints the count of failures and the first of each kind.
+timeout plus a second (after the process has loaded what first uses load), or a write (the row
+counts of keqa's tables, its relations and the roles, compared every 10,000 cases and at the end). Prints the count of failures and the first of each kind.
 Needs rooms in the database (keqa scenes load).
 """
 
@@ -31,6 +31,7 @@ import fuzz_cases  # noqa: E402  tests/fuzz_cases.py
 from keqa.cli.ask import answer_text  # noqa: E402
 from keqa.db import connect  # noqa: E402
 from keqa.errors import KeqaError  # noqa: E402
+from keqa.kg import meaning  # noqa: E402
 from keqa.synth import executor  # noqa: E402
 from keqa.synth.synthesizer import Synthesizer, check_words  # noqa: E402
 
@@ -88,6 +89,11 @@ def main() -> None:
         conn.rollback()
         if not rooms:
             sys.exit("no rooms in the database: keqa scenes load first")
+        # First uses load what a resident process then holds (the sentence encoder that linking by
+        # meaning reads; the grammar and inflection engine of an answer's text): made before the cases,
+        # so a call past its timeout ran long rather than loaded (bench_synth times a cold `keqa ask`).
+        meaning.encoder()
+        answer_text(conn, [{"category": "Apple", "count": 2}])
         baseline = writes(conn)
         n_questions = int(args.cases * args.questions)
         questions = [fuzz_cases.question(rng, seed_questions) for _ in range(n_questions)]
