@@ -18,7 +18,7 @@ import argparse
 import json
 import sys
 
-from keqa.answer import answer_on, same
+from keqa.answer import RAN_ITS_RUN, answer_on, same
 from keqa.db import connect
 from keqa.errors import KeqaError
 
@@ -35,10 +35,10 @@ def main() -> int:
                  FROM keqa.episodes e JOIN keqa.dataset_questions q USING (question_id)
                 WHERE e.evaluation = %s ORDER BY e.episode_id""", (args.turns,)).fetchall()
         scans = dict(conn.execute(
-            """SELECT DISTINCT ON (room_id) room_id, run_id FROM keqa.episodes
-                WHERE evaluation = %s AND policy = 'full' AND stop_reason = 'scanned' AND run_id IS NOT NULL
-                  AND settings->>'perception' = 'gt' AND NOT coalesce((settings->>'reused_run')::boolean, false)
-                ORDER BY room_id, episode_id""", (args.scans,)).fetchall())
+            """SELECT DISTINCT ON (e.room_id) e.room_id, e.run_id FROM keqa.episodes e
+                WHERE e.evaluation = %s AND e.policy = 'full' AND e.stop_reason = 'scanned'
+                  AND e.run_id IS NOT NULL AND e.settings->>'perception' = 'gt' AND """ + RAN_ITS_RUN + """
+                ORDER BY e.room_id, e.episode_id""", (args.scans,)).fetchall())
         conn.commit()
         if not rows:
             print(f"error: no answers recorded under {args.turns!r}", file=sys.stderr)

@@ -146,7 +146,7 @@ def explore_and_answer(conn, room: str, question: str, programs: Programs, polic
 
 
 # an episode (alias e) that explored its run itself, not one that took a finished full scan's
-_RAN_ITS_RUN = "NOT coalesce((e.settings->>'reused_run')::boolean, false)"
+RAN_ITS_RUN = "NOT coalesce((e.settings->>'reused_run')::boolean, false)"
 
 
 def _recorded_episode(conn, room: str, question_id: str, programs: Programs, policy: str, perception: str,
@@ -164,7 +164,7 @@ def _recorded_episode(conn, room: str, question_id: str, programs: Programs, pol
               AND e.settings->>'perception' = %s AND coalesce(e.settings->'flags', '{}') = %s::jsonb
               AND (e.settings->'seed')::bigint = %s
               AND e.settings->'max_steps' = coalesce(to_jsonb(%s::integer), 'null'::jsonb)
-              AND NOT (e.settings ? 'reused_episode') AND """ + _RAN_ITS_RUN + """
+              AND NOT (e.settings ? 'reused_episode') AND """ + RAN_ITS_RUN + """
               AND e.settings->'extended_run' = 'null'::jsonb
               AND r.status = 'done' AND e.frames = (SELECT count(*) FROM keqa.memory_steps s
                                                      WHERE s.room_id = r.room_id AND s.run_id = r.run_id)
@@ -186,7 +186,7 @@ def _scan_moves(conn, run) -> int:
 
     row = conn.execute(
         """SELECT e.moves FROM keqa.episodes e WHERE e.room_id = %s AND e.run_id = %s AND e.stop_reason = 'scanned'
-              AND """ + _RAN_ITS_RUN + " ORDER BY e.episode_id LIMIT 1",
+              AND """ + RAN_ITS_RUN + " ORDER BY e.episode_id LIMIT 1",
         (run.room_id, run.run_id)).fetchone()
     conn.commit()
     return row[0] if row is not None else agent.walked(conn, run)
