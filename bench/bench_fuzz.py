@@ -8,8 +8,9 @@ programs through the safe executor, and a share of those with its check bypassed
 sandbox). A failure is any error that is not one of keqa's (what the CLI would print as a traceback),
 a statement of the sandbox still running once the executor returned, a call that took longer than its
 timeout plus a second (after the process has loaded what first uses load), or a write (the row
-counts of keqa's tables, its relations and the roles, compared every 10,000 cases and at the end). Prints the count of failures and the first of each kind.
-Needs rooms in the database (keqa scenes load).
+counts of keqa's tables, its relations and the roles, compared every 10,000 cases and at the end).
+Prints the count of failures and the first of each kind. Needs rooms in the database (keqa scenes
+load).
 """
 
 from __future__ import annotations
