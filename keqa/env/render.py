@@ -291,7 +291,9 @@ class RoomRenderer:
                     raise RuntimeError("open3d numbered geometries out of order")
                 a, b, c = (corners[triangles[:, k]] for k in range(3))
                 n = np.cross(b - a, c - a)
-                n /= np.linalg.norm(n, axis=1, keepdims=True)
+                length = np.linalg.norm(n, axis=1, keepdims=True)
+                # a flat box's side faces have no area (no ray hits them): a zero normal, not NaN
+                n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
                 offsets.append(sum(len(t) for t in normals))
                 normals.append(n)
                 planes.append(np.einsum("tc,tc->t", n, a))
