@@ -123,6 +123,32 @@ def test_objects_on_the_bed_never_send_the_agent_above_the_bed(url):
 
 # ---- viewpoints ----------------------------------------------------------------------------------
 
+def test_a_later_question_tries_again_what_its_regions_were_shown_only_from_afar(url, monkeypatch):
+    """A run taken further: the cells the earlier question's views should have shown are tried
+    already, but of the new question's own regions only those within EARLIER_REACH of such a view
+    (the rest it may look at again, from closer)."""
+    from keqa.agent import explore
+    from keqa.planner import policies, regions
+
+    triplets = [{"object1_category": "Pillow", "relation": "on", "object2_category": "Bed"}]
+    monkeypatch.setattr(policies, "EARLIER_REACH", 1.0)
+    with psycopg.connect(url) as conn:
+        first = explore(conn, BEDROOM, policies.MCTSPolicy(triplets), max_steps=24, seed=0)
+        later = policies.MCTSPolicy(triplets)
+        explore(conn, None, later, max_steps=1, seed=0, extend=first.run.run_id)
+        stands = np.array(conn.execute("SELECT x, z FROM keqa.memory_steps WHERE run_id = %s AND step < 24",
+                                       (first.run.run_id,)).fetchall())
+        conn.rollback()
+    assert later.earlier.any() and (later.earlier <= later.earlier_far).all()
+    assert later.earlier.sum() < later.earlier_far.sum()
+    centres = (later.bounds.lo + (np.argwhere(later.earlier) + 0.5) * regions.CELL)[:, [0, 2]]
+    nearest = np.min(np.linalg.norm(centres[:, None, :] - stands[None, :, :], axis=2), axis=1)
+    assert (nearest <= 1.0 + regions.CELL).all()     # along the floor: no farther than in space
+    # what the later question wants: its anchored cells shown only from afar are not left out
+    r = later.last_regions
+    assert r is not None and (r.anchored <= r.relevant).all()
+
+
 def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_new_one():
     """A view facing a wall sees the cells up to it, none behind; the caster keeps where its views'
     samples fall, and what they see follows the occupancy of each decision."""
@@ -152,6 +178,34 @@ def test_a_wall_blocks_the_rays_and_a_caster_kept_between_decisions_casts_as_a_n
     for v in facing:
         x = np.unravel_index(seen["wall"][v], bounds.shape)[0]
         assert x.max() < beyond and np.unravel_index(seen["empty"][v], bounds.shape)[0].max() >= beyond
+
+
+def test_a_view_within_a_reach_sees_the_near_part_of_what_it_sees_and_nothing_farther():
+    """``reach`` cuts a view's rays at that many metres: the cells it gives are among the whole
+    view's, none farther than the reach (and a cell) from the camera, the near ones all there;
+    0 gives none, the rays' range all."""
+    from keqa.planner import regions, viewpoints
+
+    xz = np.array([[x, z] for x in np.arange(0, 4.01, 0.25) for z in np.arange(0, 4.01, 0.25)])
+    bounds = regions.Bounds.of(xz, 0.0)
+    views = viewpoints.views_of(viewpoints.candidates(xz)[:6])
+    caster = viewpoints.Caster(bounds, 0.05)
+    occupancy = caster.occupancy(np.zeros((0, 3), dtype=np.int64))
+    everything = np.ones(bounds.shape, dtype=bool)
+    whole = viewpoints.gains(caster, occupancy, views, xz, 0.0, 0.675, everything)
+    assert all(np.array_equal(a, b) for a, b in zip(whole, viewpoints.gains(
+        caster, occupancy, views, xz, 0.0, 0.675, everything, reach=viewpoints.RANGE)))
+    assert all(len(s) == 0 for s in viewpoints.gains(caster, occupancy, views, xz, 0.0, 0.675, everything, reach=0.0))
+    near = viewpoints.gains(caster, occupancy, views, xz, 0.0, 0.675, everything, reach=1.5)
+    centres = lambda cells: bounds.lo + (np.array(np.unravel_index(cells, bounds.shape)).T + 0.5) * regions.CELL  # noqa: E731
+    for v, (n, w) in enumerate(zip(near, whole)):
+        assert 0 < len(n) <= len(w) and np.isin(n, w).all()
+        eye = np.array([xz[views.node[v], 0], 0.675, xz[views.node[v], 1]])
+        assert (np.linalg.norm(centres(n) - eye, axis=1) <= 1.5 + regions.CELL).all()
+        # the whole view's cells within a metre of the camera are reached within 1.5 m too
+        close = w[np.linalg.norm(centres(w) - eye, axis=1) <= 1.0]
+        assert np.isin(close, n).all()
+    assert sum(map(len, near)) < sum(map(len, whole))       # level views see past 1.5 m
 
 
 # ---- objects rebuilt before each decision -------------------------------------------------------

@@ -30,6 +30,11 @@ from keqa.planner import mcts, regions as regions_, viewpoints
 
 MIN_GAIN = 3          # cells: a position seeing fewer wanted cells is not worth the walk
 MIN_VIEW_GAIN = 1     # cells: a view at the chosen position is taken when it adds one
+# A run taken further for another question: the cells its earlier views should have shown are not
+# wanted again; of those related to a perceived anchor of this question, only the ones within this
+# many metres of such a view (nearer is "look again from closer"). The rays' range, all of them:
+# on training rooms no shorter reach bought accuracy beyond noise at a speed-up of 8 (tune_turns.py).
+EARLIER_REACH = viewpoints.RANGE
 
 
 def occupied_voxels(conn, room: str, run_id: int) -> np.ndarray:
@@ -65,7 +70,9 @@ class PlannerPolicy(Policy):
     def __init__(self, triplets: list[dict]):
         self.triplets = regions_.triplets_json(triplets)
         self.taken: set[tuple[int, float, float]] = set()
-        self.attempted: np.ndarray | None = None
+        self.attempted: np.ndarray | None = None    # cells this episode's views should have shown
+        self.earlier_far: np.ndarray | None = None  # cells an earlier question's views should have shown
+        self.earlier: np.ndarray | None = None      # of those, within EARLIER_REACH metres of the view
         self.bounds: regions_.Bounds | None = None
         self.last_regions: regions_.Regions | None = None
         self.timings: dict[str, list[float]] = {"regions": [], "gains": [], "choose": []}   # seconds, per decision
@@ -85,10 +92,12 @@ class PlannerPolicy(Policy):
         if self.bounds is None:
             self.bounds = regions_.Bounds.of(grid.xz, grid.y)
             self.attempted = np.zeros(self.bounds.shape, dtype=bool)
+            self.earlier_far = np.zeros(self.bounds.shape, dtype=bool)
+            self.earlier = np.zeros(self.bounds.shape, dtype=bool)
             self.candidates = viewpoints.candidates(grid.xz)
             self.caster = viewpoints.Caster(self.bounds, ctx.run.voxel)
             # a run taken further for another question: the views its frames were taken from are taken,
-            # and the cells they should have shown are not wanted again
+            # and the cells they should have shown are not wanted again (EARLIER_REACH says which)
             before = ctx.conn.execute("SELECT x, z, yaw, horizon FROM keqa.memory_steps WHERE room_id = %s "
                                       "AND run_id = %s", (ctx.run.room_id, ctx.run.run_id)).fetchall()
             for x, z, yaw, h in before:
@@ -96,10 +105,12 @@ class PlannerPolicy(Policy):
             if before:
                 occupancy = self.caster.occupancy(occupied_voxels(ctx.conn, ctx.run.room_id, ctx.run.run_id))
                 nodes, yaws, horizons = (np.array(v) for v in zip(*sorted(self.taken)))
-                shown = viewpoints.gains(self.caster, occupancy,
-                                         viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float)),
-                                         grid.xz, grid.y, ctx.camera_y, np.ones(self.bounds.shape, dtype=bool))
-                self.attempted.ravel()[np.unique(np.concatenate(shown))] = True
+                views = viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float))
+                everything = np.ones(self.bounds.shape, dtype=bool)
+                for mask, reach in ((self.earlier_far, None), (self.earlier, EARLIER_REACH)):
+                    shown = viewpoints.gains(self.caster, occupancy, views, grid.xz, grid.y, ctx.camera_y,
+                                             everything, reach=reach)
+                    mask.ravel()[np.unique(np.concatenate(shown))] = True
         if ctx.frames == 0:       # first, a look around where it stands
             x, z = map(float, grid.xz[ctx.here])
             for yaw in viewpoints.YAWS:
@@ -111,7 +122,8 @@ class PlannerPolicy(Policy):
         r = regions_.compute(ctx.conn, ctx.run.room_id, ctx.run.run_id, voxel, self.triplets, self.bounds)
         self.timings["regions"].append(time.perf_counter() - t)
         self.last_regions = r
-        wanted = self.wanted(r) & ~self.attempted
+        earlier = np.where(r.anchored, self.earlier, self.earlier_far)
+        wanted = self.wanted(r) & ~self.attempted & ~earlier
 
         opening = self._opening(ctx, wanted, within_reach=True)     # what is at hand first
         if opening:

@@ -58,6 +58,7 @@ class Regions:
     observed: np.ndarray      # (X, Y, Z) bool
     occupied: np.ndarray      # (X, Y, Z) int: occupied voxels per cell
     unanchored: list[str]     # anchor categories not perceived yet (all unseen space relevant then)
+    anchored: np.ndarray      # (X, Y, Z) bool: cells related to a perceived anchor (a subset of relevant)
 
     @property
     def todo(self) -> np.ndarray:
@@ -93,6 +94,7 @@ def compute(conn, room: str, run_id: int, voxel: float, triplets: str, bounds: B
     if rows:
         r = np.array(rows, dtype=np.int64)
         relevant[r[:, 0], r[:, 1], r[:, 2]] = True
+    anchored = relevant.copy()
     if cells:
         c = np.array(cells, dtype=np.int64)
         ijk = c[:, :3] - offset
@@ -102,4 +104,4 @@ def compute(conn, room: str, run_id: int, voxel: float, triplets: str, bounds: B
         np.add.at(occupied, tuple(ijk.T), c[:, 4])
     if unanchored:
         relevant |= ~observed
-    return Regions(relevant, observed, occupied, list(unanchored))
+    return Regions(relevant, observed, occupied, list(unanchored), anchored)

@@ -105,9 +105,11 @@ class Caster:
             self._samples[key] = (voxel[n], cell[n], before[n])
 
     def seen_cells(self, occupancy: np.ndarray, origins: np.ndarray, yaws: np.ndarray,
-                   horizons: np.ndarray) -> list[np.ndarray]:
+                   horizons: np.ndarray, reach: float | None = None) -> list[np.ndarray]:
         """Per view (origin, yaw, horizon), the flat indices (into the bounds' cells) of the cells its rays
-        reach in ``occupancy`` (``Caster.occupancy``), each once, in order."""
+        reach in ``occupancy`` (``Caster.occupancy``) within ``reach`` metres (default RANGE), each once, in
+        order."""
+        within = len(self.steps) if reach is None else int(np.searchsorted(self.steps, reach, side="right"))
         out = []
         cells = int(np.prod(self.bounds.shape))
         for b in range(0, len(origins), BATCH):
@@ -118,7 +120,7 @@ class Caster:
             hit = occupancy[voxel]
             # a ray goes on until it leaves the bounds or hits: samples up to its first hit (included)
             first_hit = np.where(hit.any(axis=-1), hit.argmax(axis=-1), hit.shape[-1] - 1)
-            keep = np.arange(hit.shape[-1]) < np.minimum(first_hit + 1, before)[..., None]
+            keep = np.arange(hit.shape[-1]) < np.minimum(np.minimum(first_hit + 1, before), within)[..., None]
             seen = np.zeros((len(samples), cells), dtype=bool)
             seen[np.nonzero(keep)[0], cell[keep]] = True
             out += [np.flatnonzero(v) for v in seen]
@@ -135,9 +137,10 @@ def _key(origin: np.ndarray, yaw, horizon) -> tuple[float, ...]:
 
 
 def gains(caster: Caster, occupancy: np.ndarray, views: Views, xz: np.ndarray, floor_y: float,
-          camera_height: float, wanted: np.ndarray) -> list[np.ndarray]:
-    """Per view, the flat indices of ``wanted`` cells (a bool array over the bounds' cells) it would see."""
+          camera_height: float, wanted: np.ndarray, reach: float | None = None) -> list[np.ndarray]:
+    """Per view, the flat indices of ``wanted`` cells (a bool array over the bounds' cells) it would see
+    within ``reach`` metres (default RANGE)."""
     flat = wanted.ravel()
     origins = np.column_stack([xz[views.node, 0], np.full(len(views.node), floor_y + camera_height),
                                xz[views.node, 1]])
-    return [seen[flat[seen]] for seen in caster.seen_cells(occupancy, origins, views.yaw, views.horizon)]
+    return [seen[flat[seen]] for seen in caster.seen_cells(occupancy, origins, views.yaw, views.horizon, reach)]
