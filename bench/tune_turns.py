@@ -141,10 +141,11 @@ def main() -> int:
     if args.json:
         print(json.dumps({"rooms": rooms, "load_average": os.getloadavg(), "rules": report}, indent=1))
     else:
-        print(f"{'rule':<24} {'1st':>5} {'scan':>5} {'later':>6} {'scan':>5} {'only':>5} {'0 fr':>5} "
+        w = max(map(len, report))
+        print(f"{'rule':<{w}} {'1st':>5} {'scan':>5} {'later':>6} {'scan':>5} {'only':>5} {'0 fr':>5} "
               f"{'all':>5} {'1st m':>6} {'m/q':>6} {'speed':>6}")
         for k, v in report.items():
-            print(f"{k:<24} {v['first_accuracy']:>5} {v['first_on_scan']:>5} {v['later_accuracy']:>6} "
+            print(f"{k:<{w}} {v['first_accuracy']:>5} {v['first_on_scan']:>5} {v['later_accuracy']:>6} "
                   f"{v['later_on_scan']:>5} {v['later_wrong_only_in_turn']:>5} {v['of_them_no_new_frame']:>5} "
                   f"{v['all_accuracy']:>5} {v['first_path_m']:>6} {v['path_per_question_m']:>6} {v['speed_up']:>6}")
         print(f"{len(rooms)} rooms, {args.turns} questions in turn, load average {os.getloadavg()[0]:.1f}")
