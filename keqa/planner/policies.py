@@ -107,10 +107,17 @@ class PlannerPolicy(Policy):
                 nodes, yaws, horizons = (np.array(v) for v in zip(*sorted(self.taken)))
                 views = viewpoints.Views(nodes, yaws.astype(float), horizons.astype(float))
                 everything = np.ones(self.bounds.shape, dtype=bool)
-                for mask, reach in ((self.earlier_far, None), (self.earlier, EARLIER_REACH)):
-                    shown = viewpoints.gains(self.caster, occupancy, views, grid.xz, grid.y, ctx.camera_y,
+
+                def shown(reach: float | None) -> np.ndarray:
+                    cells = viewpoints.gains(self.caster, occupancy, views, grid.xz, grid.y, ctx.camera_y,
                                              everything, reach=reach)
-                    mask.ravel()[np.unique(np.concatenate(shown))] = True
+                    mask = np.zeros(self.bounds.shape, dtype=bool)
+                    mask.ravel()[np.unique(np.concatenate(cells))] = True
+                    return mask
+
+                self.earlier_far = shown(None)
+                # at the rays' range the near cast is the whole one: cast once
+                self.earlier = self.earlier_far if EARLIER_REACH >= viewpoints.RANGE else shown(EARLIER_REACH)
         if ctx.frames == 0:       # first, a look around where it stands
             x, z = map(float, grid.xz[ctx.here])
             for yaw in viewpoints.YAWS:
